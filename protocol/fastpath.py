@@ -1,0 +1,126 @@
+"""Scalar decoders for the live loop, with :mod:`struct` instead of construct.
+
+construct is slow per call (tens of microseconds); these give the same
+values and raise the same errors as :func:`protocol.canframe.decode_can_construct`
+and :func:`protocol.serialframe.decode_payload_construct`, which a property
+test checks byte for byte.
+"""
+
+from __future__ import annotations
+
+import struct
+
+from .bodies import check_range, to_enum
+from .canframe import CAN_DLC, HEARTBEAT_DLC, can_where, split_can_id
+from .crc import CRC8_TABLE, crc16_ccitt_false
+from .errors import CrcMismatch, FieldOutOfRange, UnknownType, WrongLength
+from .messages import (
+    AxisState,
+    AxisStatus,
+    DriveMode,
+    DriveSetpoint,
+    EncoderSample,
+    Heartbeat,
+    Message,
+    MessageType,
+    NmtState,
+    StatusFlags,
+)
+from .serialframe import PAYLOAD_SIZE, serial_where
+
+_ENCODER = struct.Struct("<Hhh")
+_SETPOINT_LOW = struct.Struct("<HbhB")  # position low u16, high i8, velocity, mode
+_STATUS = struct.Struct("<BBhH")
+_SERIAL_HEAD = struct.Struct("<BBH")
+
+_ENCODER_ID_MIN, _ENCODER_ID_MAX = 0x181, 0x1FF
+
+
+def _body(kind: MessageType, node: int, counter: int, body: bytes, where: str) -> Message:
+    if kind is MessageType.ENCODER_SAMPLE:
+        word, sin, cos = _ENCODER.unpack_from(body)
+        if word & 0x4000:
+            raise FieldOutOfRange("coarse bit 14", 1, "0 (reserved)", where)
+        return EncoderSample(node, counter, word & 0x3FFF, sin, cos, bool(word & 0x8000))
+    if kind is MessageType.DRIVE_SETPOINT:
+        low, high, velocity, mode = _SETPOINT_LOW.unpack_from(body)
+        return DriveSetpoint(
+            node, counter, (high << 16) | low, velocity, to_enum(DriveMode, "mode", mode, where)
+        )
+    if kind is MessageType.AXIS_STATUS:
+        state, flags, following, fault_code = _STATUS.unpack_from(body)
+        return AxisStatus(
+            node,
+            counter,
+            to_enum(AxisState, "state", state, where),
+            StatusFlags(flags),
+            following,
+            fault_code,
+        )
+    nmt = to_enum(NmtState, "state", body[0], where)
+    if any(body[1:]):
+        raise FieldOutOfRange("heartbeat padding", body[1:].hex(), "five zero bytes", where)
+    return Heartbeat(node, nmt, counter)
+
+
+def decode_can(arbitration_id: int, data: bytes) -> Message:
+    """Decode one CAN frame (identifier, data bytes) into its message.
+
+    Raises only :class:`~protocol.errors.ProtocolError` subclasses.
+    """
+    if _ENCODER_ID_MIN <= arbitration_id <= _ENCODER_ID_MAX and len(data) == CAN_DLC:
+        # The hot case, inlined: an EncoderSample of the right length.
+        t = CRC8_TABLE
+        crc = t[0xFF ^ (arbitration_id & 0xFF)]
+        crc = t[crc ^ (arbitration_id >> 8)]
+        for byte in data[:7]:
+            crc = t[crc ^ byte]
+        crc ^= 0xFF
+        if crc != data[7]:
+            raise CrcMismatch(crc, data[7], 8, can_where(arbitration_id))
+        word, sin, cos = _ENCODER.unpack_from(data)
+        if word & 0x4000:
+            raise FieldOutOfRange("coarse bit 14", 1, "0 (reserved)", can_where(arbitration_id))
+        return EncoderSample(
+            arbitration_id - 0x180, data[6], word & 0x3FFF, sin, cos, bool(word & 0x8000)
+        )
+    kind, node = split_can_id(arbitration_id)
+    where = can_where(arbitration_id)
+    data = bytes(data)
+    if kind is MessageType.HEARTBEAT:
+        if len(data) != HEARTBEAT_DLC:
+            raise WrongLength(HEARTBEAT_DLC, len(data), where)
+        return _body(kind, node, 0, data + bytes(5), where)
+    if len(data) != CAN_DLC:
+        raise WrongLength(CAN_DLC, len(data), where)
+    t = CRC8_TABLE
+    crc = t[0xFF ^ (arbitration_id & 0xFF)]
+    crc = t[crc ^ (arbitration_id >> 8)]
+    for byte in data[:7]:
+        crc = t[crc ^ byte]
+    crc ^= 0xFF
+    if crc != data[7]:
+        raise CrcMismatch(crc, data[7], 8, where)
+    return _body(kind, node, data[6], data[:6], where)
+
+
+def decode_payload(payload: bytes) -> Message:
+    """Decode one de-stuffed serial payload (12 bytes) into its message."""
+    payload = bytes(payload)
+    if len(payload) != PAYLOAD_SIZE:
+        where = serial_where(
+            payload[1] if len(payload) > 1 else None, payload[0] if payload else None
+        )
+        raise WrongLength(PAYLOAD_SIZE, len(payload), where)
+    type_byte, node, counter = _SERIAL_HEAD.unpack_from(payload)
+    where = serial_where(node, type_byte)
+    expected = crc16_ccitt_false(payload[:10])
+    got = payload[10] | (payload[11] << 8)
+    if expected != got:
+        raise CrcMismatch(expected, got, 16, where)
+    try:
+        kind = MessageType(type_byte)
+    except ValueError:
+        raise UnknownType(type_byte, where) from None
+    check_range("node", node, 1, 127, where)
+    return _body(kind, node, counter, payload[4:10], where)

@@ -1,0 +1,82 @@
+"""build -> parse -> equal, for every message on both transports, full ranges."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from protocol import (
+    DriveMode,
+    DriveSetpoint,
+    EncoderSample,
+    FieldOutOfRange,
+    Heartbeat,
+    Message,
+    NmtState,
+    StreamDecoder,
+    decode_can,
+    decode_can_construct,
+    decode_payload,
+    decode_payload_construct,
+    encode_can,
+    encode_payload,
+    encode_serial,
+)
+from protocol import cobs
+
+from .strategies import can_messages, messages
+
+
+@given(can_messages())
+def test_can_round_trip(message: Message) -> None:
+    arbitration_id, data = encode_can(message)
+    assert decode_can(arbitration_id, data) == message
+    assert decode_can_construct(arbitration_id, data) == message
+
+
+@given(messages(0xFFFF))
+def test_serial_round_trip(message: Message) -> None:
+    payload = encode_payload(message)
+    assert len(payload) == 12
+    assert decode_payload(payload) == message
+    assert decode_payload_construct(payload) == message
+    wire = encode_serial(message)
+    assert wire.count(0) == 1 and wire.endswith(b"\x00")
+    assert StreamDecoder().feed(wire) == [message]
+
+
+@given(st.binary(max_size=600))
+def test_cobs_round_trip(data: bytes) -> None:
+    encoded = cobs.encode(data)
+    assert 0 not in encoded
+    assert len(encoded) <= len(data) + 1 + len(data) // 254
+    assert cobs.decode(encoded) == data
+
+
+@pytest.mark.parametrize(
+    ("message", "field"),
+    [
+        (EncoderSample(0x11, 256, 0, 0, 0), "counter"),
+        (EncoderSample(0x11, 0, 0x4000, 0, 0), "coarse"),
+        (EncoderSample(0x11, 0, 0, 32768, 0), "sin"),
+        (EncoderSample(0x00, 0, 0, 0, 0), "node"),
+        (EncoderSample(0x80, 0, 0, 0, 0), "node"),
+        (DriveSetpoint(0x21, 0, 1 << 23, 0, DriveMode.STOP), "position"),
+        (DriveSetpoint(0x21, 0, 0, -32769, DriveMode.STOP), "velocity"),
+        (DriveSetpoint(0x21, 0, 0, 0, 7), "mode"),  # type: ignore[arg-type]
+        (Heartbeat(0x21, 0x33), "state"),  # type: ignore[arg-type]
+    ],
+)
+def test_build_refuses_out_of_range_field(message: Message, field: str) -> None:
+    with pytest.raises(FieldOutOfRange) as info:
+        encode_can(message)
+    assert info.value.field == field
+    assert field in str(info.value)
+
+
+def test_serial_counter_is_16_bits() -> None:
+    msg = Heartbeat(0x11, NmtState.OPERATIONAL, 0xFFFF)
+    assert decode_payload(encode_payload(msg)).counter == 0xFFFF
+    with pytest.raises(FieldOutOfRange, match="counter"):
+        encode_payload(Heartbeat(0x11, NmtState.OPERATIONAL, 0x10000))
