@@ -14,11 +14,29 @@ import numpy as np
 import numpy.typing as npt
 
 from .canframe import CAN_BASE, CAN_DLC
-from .crc import CRC8_TABLE
+from .crc import CAN_B6, CAN_K, CAN_W0, CAN_W1, CAN_W2
 from .gray import GRAY14_TO_BINARY_NP
 from .messages import MessageType
 
-_CRC8 = np.asarray(CRC8_TABLE, dtype=np.uint8)
+_K = np.asarray(CAN_K, dtype=np.uint8)
+_W0 = np.frombuffer(CAN_W0, dtype=np.uint8)
+_W1 = np.frombuffer(CAN_W1, dtype=np.uint8)
+_W2 = np.frombuffer(CAN_W2, dtype=np.uint8)
+_B6 = np.frombuffer(CAN_B6, dtype=np.uint8)
+
+_NO_MESSAGE = 0
+_ENCODER = int(MessageType.ENCODER_SAMPLE)
+
+
+def _kind_table() -> npt.NDArray[np.uint8]:
+    """Message kind of every 11-bit identifier (0: none of the ICD's)."""
+    table = np.zeros(0x800, dtype=np.uint8)
+    for kind, base in CAN_BASE.items():
+        table[base + 1 : base + 128] = int(kind)
+    return table
+
+
+_KIND_OF_ID = _kind_table()
 
 
 class Reason(enum.IntEnum):
@@ -59,7 +77,8 @@ class EncoderBatch:
     @property
     def valid(self) -> npt.NDArray[np.bool_]:
         """True where the frame is an intact, trustworthy EncoderSample."""
-        return self.reason == Reason.OK
+        out: npt.NDArray[np.bool_] = self.reason == Reason.OK
+        return out
 
     def __len__(self) -> int:
         return int(self.reason.shape[0])
@@ -91,23 +110,19 @@ def decode_encoder_batch(
     if lens.shape[0] != n:
         raise ValueError(f"lengths must have {n} entries, got {lens.shape[0]}")
 
-    node = (ids_a & 0x7F).astype(np.uint8)
-    base = ids_a - (ids_a & 0x7F)
-    in_range = (ids_a >= 0) & (ids_a <= 0x7FF) & (node != 0)
-    known = np.isin(base, list(CAN_BASE.values())) & in_range
-    is_encoder = known & (base == CAN_BASE[MessageType.ENCODER_SAMPLE])
+    ids_c = np.where((ids_a >= 0) & (ids_a <= 0x7FF), ids_a, 0)  # 0 is no ICD id
+    kind = _KIND_OF_ID[ids_c]
+    known = kind != _NO_MESSAGE
+    is_encoder = kind == _ENCODER
+    node = np.where(known, ids_c & 0x7F, 0).astype(np.uint8)
 
-    id8 = (ids_a & 0xFFFF).astype(np.uint16)
-    crc = _CRC8[np.uint8(0xFF) ^ (id8 & 0xFF).astype(np.uint8)]
-    crc = _CRC8[crc ^ (id8 >> 8).astype(np.uint8)]
-    for j in range(7):
-        crc = _CRC8[crc ^ raw[:, j]]
-    crc = crc ^ np.uint8(0xFF)
+    raw = np.ascontiguousarray(raw)
+    words = raw.view("<u2")  # (N, 4): coarse word, sin, cos, counter | crc << 8
+    word = words[:, 0]
+    crc = _K[ids_c] ^ _W0[word] ^ _W1[words[:, 1]] ^ _W2[words[:, 2]] ^ _B6[raw[:, 6]]
 
-    word = raw[:, 0].astype(np.uint16) | (raw[:, 1].astype(np.uint16) << 8)
-    reason = np.zeros(n, dtype=np.uint8)
     fault = (word & 0x8000) != 0
-    reason[fault] = Reason.EIU_FAULT
+    reason = np.where(fault, np.uint8(Reason.EIU_FAULT), np.uint8(Reason.OK))
     reason[(word & 0x4000) != 0] = Reason.RESERVED_BIT
     reason[crc != raw[:, 7]] = Reason.CRC_MISMATCH
     reason[lens != CAN_DLC] = Reason.WRONG_LENGTH
@@ -115,18 +130,27 @@ def decode_encoder_batch(
     reason[~known] = Reason.UNKNOWN_ID
 
     decoded = is_encoder & (lens == CAN_DLC)  # fields read (even when crc fails)
-    keep = decoded.astype(np.uint16)
-    coarse_gray = (word & 0x3FFF) * keep
-    sin = (raw[:, 2].astype(np.uint16) | (raw[:, 3].astype(np.uint16) << 8)).view(np.int16)
-    cos = (raw[:, 4].astype(np.uint16) | (raw[:, 5].astype(np.uint16) << 8)).view(np.int16)
-    keep16 = keep.view(np.int16)
+    signed = raw.view("<i2")
+    if decoded.all():
+        coarse_gray = (word & 0x3FFF).astype(np.uint16)
+        return EncoderBatch(
+            node=node,
+            counter=raw[:, 6].copy(),
+            coarse_gray=coarse_gray,
+            coarse=GRAY14_TO_BINARY_NP[coarse_gray],
+            fault=fault,
+            sin=signed[:, 1].copy(),
+            cos=signed[:, 2].copy(),
+            reason=reason,
+        )
+    coarse_gray = np.where(decoded, word & 0x3FFF, 0).astype(np.uint16)
     return EncoderBatch(
-        node=np.where(known, node, 0).astype(np.uint8),
-        counter=(raw[:, 6] * decoded).astype(np.uint8),
-        coarse_gray=coarse_gray.astype(np.uint16),
+        node=node,
+        counter=np.where(decoded, raw[:, 6], 0).astype(np.uint8),
+        coarse_gray=coarse_gray,
         coarse=GRAY14_TO_BINARY_NP[coarse_gray],
         fault=fault & decoded,
-        sin=(sin * keep16).astype(np.int16),
-        cos=(cos * keep16).astype(np.int16),
+        sin=np.where(decoded, signed[:, 1], 0).astype(np.int16),
+        cos=np.where(decoded, signed[:, 2], 0).astype(np.int16),
         reason=reason,
     )

@@ -19,8 +19,8 @@ from typing import Any, TypeVar
 from construct import (
     BitsInteger,
     BitStruct,
-    ByteSwapped,
     Bytes,
+    ByteSwapped,
     Flag,
     Int8ul,
     Int16sl,
@@ -50,7 +50,8 @@ BODY_SIZE = 6
 
 ENCODER_SAMPLE_BODY = Struct(
     # Little-endian u16: bit 15 fault, bit 14 reserved (0), bits 0..13 Gray coarse word.
-    "word" / ByteSwapped(
+    "word"
+    / ByteSwapped(
         BitStruct("fault" / Flag, "reserved" / BitsInteger(1), "coarse" / BitsInteger(14))
     ),
     "sin" / Int16sl,
@@ -140,9 +141,7 @@ def body_values(msg: Message, where: str) -> dict[str, Any]:
     return {"state": int(to_enum(NmtState, "state", msg.state, where)), "reserved": bytes(5)}
 
 
-def message_from_body(
-    kind: MessageType, node: int, counter: int, body: Any, where: str
-) -> Message:
+def message_from_body(kind: MessageType, node: int, counter: int, body: Any, where: str) -> Message:
     """Build the typed message from a parsed construct container, validating
     every field the ICD restricts."""
     if kind is MessageType.ENCODER_SAMPLE:

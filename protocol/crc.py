@@ -63,3 +63,42 @@ def can_crc(arbitration_id: int, data7: bytes) -> int:
     for byte in data7:
         crc = table[crc ^ byte]
     return crc ^ 0xFF
+
+
+def _can_linear_tables() -> tuple[tuple[int, ...], bytes, bytes, bytes, bytes]:
+    """Tables that give the CAN crc of a whole 8-byte frame in five look-ups.
+
+    A CRC is affine over GF(2): crc(m) = crc(0) ^ sum of each byte's own
+    contribution at its place. So for the message id0 id1 d0..d6::
+
+        crc = K[id] ^ W0[d0 | d1 << 8] ^ W1[d2 | d3 << 8] ^ W2[d4 | d5 << 8] ^ B6[d6]
+
+    with K[id] = crc(id, 0 x 7) and the W/B tables the linear contributions of
+    byte pairs (indexed by the little-endian u16 that struct unpacks anyway).
+    """
+    zero = crc8_sae_j1850(bytes(9))
+
+    def contribution(pos: int) -> list[int]:
+        out = []
+        for b in range(256):
+            m = bytearray(9)
+            m[pos] = b
+            out.append(crc8_sae_j1850(m) ^ zero)
+        return out
+
+    per_pos = [contribution(p) for p in range(2, 9)]
+
+    def pair(lo: list[int], hi: list[int]) -> bytes:
+        return bytes(lo[w & 0xFF] ^ hi[w >> 8] for w in range(65536))
+
+    k = tuple(crc8_sae_j1850(i.to_bytes(2, "little") + bytes(7)) for i in range(0x800))
+    return (
+        k,
+        pair(per_pos[0], per_pos[1]),
+        pair(per_pos[2], per_pos[3]),
+        pair(per_pos[4], per_pos[5]),
+        bytes(per_pos[6]),
+    )
+
+
+CAN_K, CAN_W0, CAN_W1, CAN_W2, CAN_B6 = _can_linear_tables()

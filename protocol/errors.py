@@ -58,9 +58,7 @@ class UnknownType(ProtocolError):
 
     def __init__(self, type_byte: int, where: str = "") -> None:
         self.type_byte = type_byte
-        super().__init__(
-            f"unknown message type 0x{type_byte:02X} (expected 0x01..0x04)", where
-        )
+        super().__init__(f"unknown message type 0x{type_byte:02X} (expected 0x01..0x04)", where)
 
 
 class UnknownId(ProtocolError):

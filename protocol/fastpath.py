@@ -9,10 +9,12 @@ test checks byte for byte.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
+from dataclasses import fields
 
 from .bodies import check_range, to_enum
 from .canframe import CAN_DLC, HEARTBEAT_DLC, can_where, split_can_id
-from .crc import CRC8_TABLE, crc16_ccitt_false
+from .crc import CAN_B6, CAN_K, CAN_W0, CAN_W1, CAN_W2, CRC8_TABLE, crc16_ccitt_false
 from .errors import CrcMismatch, FieldOutOfRange, UnknownType, WrongLength
 from .messages import (
     AxisState,
@@ -63,6 +65,21 @@ def _body(kind: MessageType, node: int, counter: int, body: bytes, where: str) -
     return Heartbeat(node, nmt, counter)
 
 
+def _slot_setters(cls: type) -> tuple[Callable[[object, object], None], ...]:
+    """The slot descriptors' setters of a frozen slotted dataclass, in field order.
+
+    Building a frozen dataclass through ``__init__`` costs two thirds of a
+    decode (each field goes through ``object.__setattr__``); setting the slots
+    directly gives the same object at half the price.
+    """
+    return tuple(getattr(cls, f.name).__set__ for f in fields(cls))
+
+
+_NEW = object.__new__
+_SET_NODE, _SET_COUNTER, _SET_GRAY, _SET_SIN, _SET_COS, _SET_FAULT = _slot_setters(EncoderSample)
+_WORDS = struct.Struct("<HHHBB")
+
+
 def decode_can(arbitration_id: int, data: bytes) -> Message:
     """Decode one CAN frame (identifier, data bytes) into its message.
 
@@ -70,20 +87,20 @@ def decode_can(arbitration_id: int, data: bytes) -> Message:
     """
     if _ENCODER_ID_MIN <= arbitration_id <= _ENCODER_ID_MAX and len(data) == CAN_DLC:
         # The hot case, inlined: an EncoderSample of the right length.
-        t = CRC8_TABLE
-        crc = t[0xFF ^ (arbitration_id & 0xFF)]
-        crc = t[crc ^ (arbitration_id >> 8)]
-        for byte in data[:7]:
-            crc = t[crc ^ byte]
-        crc ^= 0xFF
-        if crc != data[7]:
-            raise CrcMismatch(crc, data[7], 8, can_where(arbitration_id))
-        word, sin, cos = _ENCODER.unpack_from(data)
-        if word & 0x4000:
+        w0, w1, w2, counter, got = _WORDS.unpack(data)
+        crc = CAN_K[arbitration_id] ^ CAN_W0[w0] ^ CAN_W1[w1] ^ CAN_W2[w2] ^ CAN_B6[counter]
+        if crc != got:
+            raise CrcMismatch(crc, got, 8, can_where(arbitration_id))
+        if w0 & 0x4000:
             raise FieldOutOfRange("coarse bit 14", 1, "0 (reserved)", can_where(arbitration_id))
-        return EncoderSample(
-            arbitration_id - 0x180, data[6], word & 0x3FFF, sin, cos, bool(word & 0x8000)
-        )
+        sample = _NEW(EncoderSample)
+        _SET_NODE(sample, arbitration_id - 0x180)
+        _SET_COUNTER(sample, counter)
+        _SET_GRAY(sample, w0 & 0x3FFF)
+        _SET_SIN(sample, w1 - ((w1 & 0x8000) << 1))
+        _SET_COS(sample, w2 - ((w2 & 0x8000) << 1))
+        _SET_FAULT(sample, w0 >= 0x8000)
+        return sample
     kind, node = split_can_id(arbitration_id)
     where = can_where(arbitration_id)
     data = bytes(data)

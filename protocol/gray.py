@@ -37,4 +37,5 @@ GRAY14_TO_BINARY_NP: npt.NDArray[np.uint16] = np.asarray(GRAY14_TO_BINARY, dtype
 def gray_to_binary_array(gray: npt.ArrayLike) -> npt.NDArray[np.uint16]:
     """Vectorised :func:`gray_to_binary` for 14-bit words (higher bits ignored)."""
     g = np.asarray(gray).astype(np.uint16) & COARSE_MASK
-    return GRAY14_TO_BINARY_NP[g]
+    out: npt.NDArray[np.uint16] = GRAY14_TO_BINARY_NP[g]
+    return out

@@ -50,7 +50,7 @@ def encode_payload(msg: Message) -> bytes:
     where = serial_where(msg.node, int(kind))
     node = check_range("node", msg.node, NODE_MIN, NODE_MAX, where)
     counter = check_range("counter", msg.counter, 0, 0xFFFF, where)
-    body = BODIES[kind].build(body_values(msg, where))
+    body: bytes = BODIES[kind].build(body_values(msg, where))
     head = bytes([int(kind), node]) + counter.to_bytes(2, "little") + body
     return head + crc16_ccitt_false(head).to_bytes(2, "little")
 
@@ -64,8 +64,9 @@ def decode_payload_construct(payload: bytes) -> Message:
     """Parse one de-stuffed serial payload with construct (the reference path)."""
     payload = bytes(payload)
     if len(payload) != PAYLOAD_SIZE:
-        where = serial_where(payload[1] if len(payload) > 1 else None,
-                             payload[0] if payload else None)
+        where = serial_where(
+            payload[1] if len(payload) > 1 else None, payload[0] if payload else None
+        )
         raise WrongLength(PAYLOAD_SIZE, len(payload), where)
     frame = SERIAL_PAYLOAD.parse(payload)
     where = serial_where(frame.node, frame.type)

@@ -83,6 +83,4 @@ def messages(counter_max: int) -> st.SearchStrategy[Message]:
 
 
 def can_messages() -> st.SearchStrategy[Message]:
-    return st.one_of(
-        encoder_samples(255), drive_setpoints(255), axis_statuses(255), heartbeats(0)
-    )
+    return st.one_of(encoder_samples(255), drive_setpoints(255), axis_statuses(255), heartbeats(0))

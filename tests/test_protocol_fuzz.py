@@ -3,6 +3,7 @@ and the fast scalar path agrees with the construct path on every input."""
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 
 import pytest
@@ -18,6 +19,7 @@ from protocol import (
     UnknownId,
     UnknownType,
     WrongLength,
+    cobs,
     decode_can,
     decode_can_construct,
     decode_payload,
@@ -26,7 +28,6 @@ from protocol import (
     encode_payload,
     encode_serial,
 )
-from protocol import cobs
 from protocol.crc import can_crc, crc16_ccitt_false
 
 from .strategies import can_messages, messages
@@ -91,10 +92,8 @@ def test_mutated_can_frame_is_rejected_or_decoded(message: Message, data: st.Dat
 
 @given(st.binary(max_size=40))
 def test_cobs_decode_raises_only_protocol_errors(data: bytes) -> None:
-    try:
+    with contextlib.suppress(ProtocolError):
         cobs.decode(data)
-    except ProtocolError:
-        pass
 
 
 @given(st.lists(st.binary(max_size=30), max_size=20))

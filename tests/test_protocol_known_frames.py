@@ -20,6 +20,7 @@ from protocol import (
     NmtState,
     StatusFlags,
     StreamDecoder,
+    cobs,
     decode_can,
     decode_can_construct,
     decode_payload,
@@ -28,7 +29,6 @@ from protocol import (
     encode_payload,
     encode_serial,
 )
-from protocol import cobs
 
 CAN_VECTORS: list[tuple[int, str, Message]] = [
     # EIU-AZ (0x180 + 0x11): coarse Gray 0x1234, sin 1000 (0x03E8), cos -1000 (0xFC18), ctr 5

@@ -15,6 +15,7 @@ from protocol import (
     Message,
     NmtState,
     StreamDecoder,
+    cobs,
     decode_can,
     decode_can_construct,
     decode_payload,
@@ -23,7 +24,6 @@ from protocol import (
     encode_payload,
     encode_serial,
 )
-from protocol import cobs
 
 from .strategies import can_messages, messages
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from protocol import (
-    CrcMismatch,
     EncoderSample,
     FramingError,
     Heartbeat,

@@ -1,0 +1,44 @@
+"""``baldwin protocol dbc``: write the DBC generated from protocol/."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from protocol.dbc import NodeIds, generate_dbc
+
+
+def _node(text: str) -> int:
+    value = int(text, 0)
+    if not 1 <= value <= 127:
+        raise argparse.ArgumentTypeError(f"node id must be 1..127, got {text}")
+    return value
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("protocol", help="the wire protocol: DBC export")
+    psub = p.add_subparsers(dest="protocol_command", required=True, metavar="ACTION")
+    dbc = psub.add_parser("dbc", help="write the DBC file of every CAN message")
+    dbc.add_argument("-o", "--output", type=Path, help="file to write (default: stdout)")
+    defaults = NodeIds()
+    for name, value in defaults.named():
+        dbc.add_argument(
+            f"--{name.lower().replace('_', '-')}",
+            type=_node,
+            default=value,
+            dest=name.lower(),
+            help=f"node id of {name} (default 0x{value:02X})",
+        )
+    dbc.set_defaults(func=run_dbc)
+
+
+def run_dbc(args: argparse.Namespace) -> int:
+    nodes = NodeIds(args.pc, args.eiu_az, args.eiu_el, args.acu_az, args.acu_el)
+    text = generate_dbc(nodes)
+    if args.output is None:
+        sys.stdout.write(text)
+    else:
+        args.output.write_text(text)
+    return 0

@@ -1,0 +1,97 @@
+"""Decode and correct a whole recording, vectorised (the batch path).
+
+Per node: batch-decoded frames -> readings (:func:`drivers.reading.read_batch`)
+-> corrected readings through that node's table, if one is given.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .reading import ReadingArrays, ReadingConfig, ReadingReason, read_batch
+from .recording import SampleLog
+from .table import Table
+
+
+@dataclass(frozen=True)
+class DecodedLog:
+    """A recording's samples with their readings, in recording order."""
+
+    log: SampleLog
+    readings: ReadingArrays
+    corrected: npt.NDArray[np.float64]
+    """Corrected reading e = r - T(r mod 128), counts (nan where invalid)."""
+
+    def __len__(self) -> int:
+        return len(self.log)
+
+    def reason_counts(self) -> dict[str, int]:
+        codes, counts = np.unique(self.readings.reason, return_counts=True)
+        return {
+            ReadingReason(int(c)).code or "ok": int(n) for c, n in zip(codes, counts, strict=True)
+        }
+
+    def records(self) -> Iterator[dict[str, Any]]:
+        """One JSON-ready dict per sample (the ``baldwin decode`` contract)."""
+        b = self.log.batch
+        r = self.readings
+        t = self.log.t.tolist()
+        node = b.node.tolist()
+        counter = b.counter.tolist()
+        coarse = b.coarse.tolist()
+        coarse_gray = b.coarse_gray.tolist()
+        sin = b.sin.tolist()
+        cos = b.cos.tolist()
+        reading = r.reading.tolist()
+        corrected = self.corrected.tolist()
+        amplitude = r.amplitude.tolist()
+        reason = r.reason.tolist()
+        for i in range(len(t)):
+            valid = reason[i] == 0
+            ti = t[i]
+            amp = amplitude[i]
+            yield {
+                "t": None if math.isnan(ti) else round(ti, 6),
+                "node": node[i],
+                "counter": counter[i],
+                "coarse": coarse[i],
+                "coarse_gray": coarse_gray[i],
+                "sin": sin[i],
+                "cos": cos[i],
+                "amplitude": None if math.isnan(amp) else round(amp, 1),
+                "reading": round(reading[i], 6) if valid else None,
+                "reading20": int(reading[i]) if valid else None,
+                "corrected": round(corrected[i], 6) if valid else None,
+                "valid": valid,
+                "reason": ReadingReason(reason[i]).code,
+            }
+
+
+def decode_log(
+    log: SampleLog,
+    tables: Mapping[int, Table] | None = None,
+    config: ReadingConfig | None = None,
+) -> DecodedLog:
+    """Readings and corrected readings of every sample, each node on its own."""
+    n = len(log)
+    reading = np.full(n, np.nan)
+    amplitude = np.full(n, np.nan)
+    disagreement = np.full(n, np.nan)
+    reason = np.zeros(n, dtype=np.uint8)
+    corrected = np.full(n, np.nan)
+    for node in np.unique(log.batch.node).tolist():
+        mask = log.batch.node == node
+        part = read_batch(log.select(mask).batch, config)
+        reading[mask] = part.reading
+        amplitude[mask] = part.amplitude
+        disagreement[mask] = part.disagreement
+        reason[mask] = part.reason
+        table = (tables or {}).get(int(node))
+        corrected[mask] = part.reading if table is None else table.correct_array(part.reading)
+    return DecodedLog(log, ReadingArrays(reading, amplitude, disagreement, reason), corrected)
