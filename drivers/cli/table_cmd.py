@@ -7,12 +7,39 @@ import json
 from pathlib import Path
 from typing import Any
 
+from ..calibration import METHODS, fit_ellipse, fit_table, scan_from_log
+from ..recording import FORMATS, read_samples
 from ..table import load_table
+
+
+def _node(text: str) -> int:
+    value = int(text, 0)
+    if not 1 <= value <= 127:
+        raise argparse.ArgumentTypeError(f"node id must be 1..127, got {text}")
+    return value
 
 
 def add_parser(sub: Any) -> None:
     p = sub.add_parser("table", help="correction tables: fit, show, plot")
     tsub = p.add_subparsers(dest="table_command", required=True, metavar="ACTION")
+    fit = tsub.add_parser("fit", help="fit a table from constant-velocity scans of one axis")
+    fit.add_argument("scans", nargs="+", type=Path, help="scan recordings (CAN logs or serial)")
+    fit.add_argument("--node", type=_node, required=True, help="EIU node id of the axis")
+    fit.add_argument("-o", "--output", type=Path, required=True, help="table file to write")
+    fit.add_argument("--method", choices=sorted(METHODS), default="full")
+    fit.add_argument("--axis", choices=("az", "el"), help="default: az for odd nodes")
+    fit.add_argument("--serial", default="", help="encoder serial number, for the metadata")
+    fit.add_argument("--format", choices=FORMATS, default="auto")
+    fit.add_argument("--sample-rate", type=float, default=1000.0, help="EIU rate, Hz")
+    fit.add_argument("--json", action="store_true", help="print the report as JSON")
+    fit.set_defaults(func=run_fit)
+    plot = tsub.add_parser("plot", help="plot a table, its residuals and the Lissajous figure")
+    plot.add_argument("table", type=Path)
+    plot.add_argument("scans", nargs="*", type=Path, help="scans to show residuals of")
+    plot.add_argument("-o", "--output", type=Path, required=True, help="PNG file")
+    plot.add_argument("--format", choices=FORMATS, default="auto")
+    plot.add_argument("--sample-rate", type=float, default=1000.0)
+    plot.set_defaults(func=run_plot)
     show = tsub.add_parser("show", help="print a table, its metadata and harmonics")
     show.add_argument("table", type=Path)
     show.add_argument("--json", action="store_true", help="machine-readable output")
@@ -58,4 +85,45 @@ def run_show(args: argparse.Namespace) -> int:
     print("  T(r mod 128), counts:")
     for i in range(0, 128, 8):
         print(f"  {i:3d}: " + " ".join(f"{v:+8.4f}" for v in table.values[i : i + 8]))
+    return 0
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    result = fit_table(
+        list(args.scans),
+        args.node,
+        args.method,
+        args.axis,
+        args.format,
+        args.sample_rate,
+        args.serial,
+    )
+    result.table.save(args.output)
+    if args.json:
+        print(json.dumps({"table": str(args.output), **result.to_dict()}, indent=2))
+    else:
+        print(result.report())
+        print(f"wrote {args.output}")
+    return 0
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    from ..plots import plot_table
+
+    table = load_table(args.table)
+    scans = [
+        scan_from_log(
+            read_samples(p, args.format, table.meta.node), table.meta.node, str(p), args.sample_rate
+        )
+        for p in args.scans
+    ]
+    ellipse = None
+    if scans:
+        import numpy as np
+
+        ellipse = fit_ellipse(
+            np.concatenate([s.sin for s in scans]), np.concatenate([s.cos for s in scans])
+        )
+    plot_table(table, args.output, scans or None, ellipse)
+    print(f"wrote {args.output}")
     return 0

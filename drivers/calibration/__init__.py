@@ -1,0 +1,25 @@
+"""Calibration of the periodic encoder error from constant-velocity scans.
+
+* :mod:`.scans`: recordings -> continuous readings against sample number.
+* :mod:`.spline`: the smooth per-scan trajectory model (cubic B-splines).
+* :mod:`.full`: method ``full``, every harmonic 1..63 by joint least squares.
+* :mod:`.classic`: method ``classic``, the 1981 lag procedure (baseline).
+* :mod:`.evaluate`: the held-out residual and apparent-velocity flatness,
+  the same for every method.
+* :mod:`.ellipse`: Heydemann's fit of the raw sine/cosine words.
+* :mod:`.fit`: the template that every method shares.
+"""
+
+from .ellipse import EllipseFit, fit_ellipse
+from .fit import METHODS, CalibrationResult, fit_table
+from .scans import ScanData, scan_from_log
+
+__all__ = [
+    "METHODS",
+    "CalibrationResult",
+    "EllipseFit",
+    "ScanData",
+    "fit_ellipse",
+    "fit_table",
+    "scan_from_log",
+]

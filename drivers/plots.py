@@ -1,0 +1,118 @@
+"""PNG plots for the table and pointing commands (matplotlib, optional).
+
+matplotlib is the ``plot`` extra: the daemon on the antenna PC does not need
+it, so it is imported only here and only when a plot is asked for.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .calibration.ellipse import EllipseFit
+from .calibration.evaluate import held_out
+from .calibration.harmonics import PERIOD, amplitudes
+from .calibration.scans import ScanData
+from .errors import BaldwinError
+from .table import Table
+
+
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (no display needed)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as err:
+        raise BaldwinError("plots need matplotlib: pip install 'baldwin[plot]'") from err
+    return plt
+
+
+def _phase_means(r: np.ndarray, resid: np.ndarray) -> np.ndarray:
+    bins = np.mod(np.rint(r), PERIOD).astype(np.int64)
+    counts = np.maximum(np.bincount(bins, None, PERIOD), 1)
+    means: np.ndarray = np.bincount(bins, resid, PERIOD) / counts
+    centred: np.ndarray = means - float(means.mean())
+    return centred
+
+
+def plot_table(
+    table: Table,
+    path: str | Path,
+    scans: list[ScanData] | None = None,
+    ellipse: EllipseFit | None = None,
+) -> None:
+    """The table (with its harmonics); with scans, the periodic residual before
+    and after it and the Lissajous figure with the fitted ellipse."""
+    from .calibration.evaluate import _residuals
+
+    plt = pyplot()
+    panels = 4 if scans else 2
+    fig, axes = plt.subplots(panels, 1, figsize=(9, 3.2 * panels))
+    x = np.linspace(0, PERIOD, 2049)
+    ax = axes[0]
+    ax.plot(x, table.error_array(x), label="T(r mod 128), evaluated continuously")
+    ax.plot(np.arange(PERIOD), table.values, ".", ms=3, label="table values")
+    ax.set_xlabel("r mod 128 (counts)")
+    ax.set_ylabel("correction (counts)")
+    m = table.meta
+    ax.set_title(
+        f"{m.axis} node 0x{m.node:02X}, method {m.method}, residual "
+        f"{m.residual_counts_rms:.4f} counts RMS"
+    )
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ax = axes[1]
+    amp = amplitudes(table.values)
+    ax.bar(np.arange(1, 64), amp[1:64])
+    ax.set_xlabel("harmonic k of the 128-count period")
+    ax.set_ylabel("amplitude (counts)")
+    ax.grid(alpha=0.3)
+    if scans:
+        ax = axes[2]
+        before = []
+        after = []
+        rs = []
+        for scan in scans:
+            mask = held_out(scan.n)
+            raw, _ = _residuals(scan, scan.r)
+            corr, _ = _residuals(scan, table.correct_array(scan.r))
+            before.append(raw[mask])
+            after.append(corr[mask])
+            rs.append(scan.r[mask])
+        r_all = np.concatenate(rs)
+        b = _phase_means(r_all, np.concatenate(before))
+        a = _phase_means(r_all, np.concatenate(after))
+        ax.plot(np.arange(PERIOD), b, label=f"uncorrected, {np.sqrt(np.mean(b**2)):.3f} RMS")
+        ax.plot(np.arange(PERIOD), a, label=f"corrected, {np.sqrt(np.mean(a**2)):.4f} RMS")
+        ax.set_xlabel("r mod 128 (counts)")
+        ax.set_ylabel("held-out residual (counts)")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        ax = axes[3]
+        s = np.concatenate([sc.sin for sc in scans])
+        c = np.concatenate([sc.cos for sc in scans])
+        pick = np.linspace(0, s.size - 1, min(s.size, 4000)).astype(int)
+        ax.plot(c[pick], s[pick], ".", ms=1.5, alpha=0.6, label="samples")
+        if ellipse is not None:
+            phi = np.linspace(0, 2 * np.pi, 400)
+            ax.plot(
+                ellipse.cos_amplitude * np.cos(phi + np.radians(ellipse.phase_deg))
+                + ellipse.cos_offset,
+                ellipse.sin_amplitude * np.sin(phi) + ellipse.sin_offset,
+                "r-",
+                lw=1,
+                label=f"ellipse: offsets {ellipse.sin_offset:+.0f}/{ellipse.cos_offset:+.0f}, "
+                f"ratio {ellipse.ratio:.3f}, phase {ellipse.phase_deg:+.2f} deg",
+            )
+        ax.set_aspect("equal")
+        ax.set_xlabel("cos word (ADC counts)")
+        ax.set_ylabel("sin word (ADC counts)")
+        ax.legend(fontsize=7, loc="center")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
