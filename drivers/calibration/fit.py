@@ -275,7 +275,6 @@ def fit_table(
     if method not in METHODS:
         raise CalibrationError(f"unknown method {method!r}; expected one of {sorted(METHODS)}")
     scans = [
-        scan_from_log(read_samples(p, fmt, node), node, str(p), sample_rate_hz, config)
-        for p in paths
+        scan_from_log(read_samples(p, fmt), node, str(p), sample_rate_hz, config) for p in paths
     ]
     return METHODS[method]().fit(scans, axis or ("az" if node % 2 else "el"), node, encoder_serial)

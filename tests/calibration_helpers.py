@@ -1,0 +1,29 @@
+"""Simulated scans and the truth to measure tables against."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drivers.calibration import ScanData, scan_from_log
+from drivers.recording import SampleLog
+from drivers.table import Table
+from hil.encoder import EncoderModel
+from hil.scan import Scan, ScanSpec, generate_scan
+from protocol import decode_encoder_batch
+
+
+def scan_data(model: EncoderModel, spec: ScanSpec, node: int = 0x11) -> tuple[Scan, ScanData]:
+    scan = generate_scan(model, spec, node)
+    batch = decode_encoder_batch(np.full(scan.t.size, scan.arbitration_id), scan.data)
+    return scan, scan_from_log(SampleLog(scan.t, batch), node, f"sim {spec.rate_deg_s} deg/s")
+
+
+def true_residual(table: Table, model: EncoderModel) -> float:
+    """RMS over one period (counts) of the corrected reading minus the true
+    position, mean removed (a mean is part of the zero point): the encoder's
+    noise-free reading r = p + E(p) at 2560 points of one period."""
+    p = 777_000.0 + np.arange(0, 128, 0.05)
+    r = p + model.reading_error(p)
+    d = table.correct_array(r) - p
+    d -= d.mean()
+    return float(np.sqrt(np.mean(d**2)))

@@ -1,0 +1,147 @@
+"""Correction tables: continuous evaluation, both directions, the file format."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from drivers.errors import TableError
+from drivers.table import Table, TableMeta, load_table, parse_table
+
+K = np.arange(128)
+
+
+def make_values() -> np.ndarray:
+    """A realistic table: harmonics 1, 2, 3, 8 and a small 40th (counts)."""
+    th = 2 * np.pi * K / 128
+    return (
+        0.8 * np.sin(th + 0.3)
+        + 0.9 * np.cos(2 * th - 1.0)
+        + 0.5 * np.sin(3 * th)
+        + 0.25 * np.cos(8 * th + 2.0)
+        + 0.02 * np.sin(40 * th)
+    )
+
+
+def series(x: np.ndarray) -> np.ndarray:
+    """The same function evaluated from its own formula, not from the table."""
+    th = 2 * np.pi * x / 128
+    return (
+        0.8 * np.sin(th + 0.3)
+        + 0.9 * np.cos(2 * th - 1.0)
+        + 0.5 * np.sin(3 * th)
+        + 0.25 * np.cos(8 * th + 2.0)
+        + 0.02 * np.sin(40 * th)
+    )
+
+
+META = TableMeta("az", "B-1234", 0x11, "2026-12-14T00:00:00Z", "full", ("scan.log",), 0.01)
+TABLE = Table(make_values(), META)
+
+
+def test_fractional_readings_get_the_series_value_not_a_bin() -> None:
+    r = np.random.default_rng(1).uniform(0, 2**20, 20000)
+    assert np.max(np.abs(TABLE.error_array(r) - series(r))) < 1e-7
+    # between two bins the value is not either neighbour's
+    assert abs(TABLE.error(10.5) - series(np.array([10.5]))[0]) < 1e-7
+    assert abs(TABLE.error(10.5) - TABLE.values[10]) > 0.01
+
+
+def test_scalar_and_vector_paths_agree() -> None:
+    r = np.random.default_rng(2).uniform(0, 2**20, 500)
+    vec = TABLE.correct_array(r)
+    assert np.max(np.abs(vec - np.array([TABLE.correct(x) for x in r]))) < 1e-9
+
+
+@given(st.floats(0, 2**20))
+def test_setpoint_direction_inverts_readout_to_1e6_counts(e: float) -> None:
+    r = TABLE.uncorrect(e)
+    assert abs(TABLE.correct(r) - e) < 1e-6
+
+
+def test_vector_inverse() -> None:
+    e = np.random.default_rng(3).uniform(0, 2**20, 10000)
+    r = TABLE.uncorrect_array(e)
+    assert np.max(np.abs(TABLE.correct_array(r) - e)) < 1e-6
+    assert np.allclose(r[:200], [TABLE.uncorrect(x) for x in e[:200]], atol=1e-8)
+
+
+def test_file_round_trip(tmp_path: Path) -> None:
+    path = tmp_path / "az.json"
+    TABLE.save(path)
+    loaded = load_table(path)
+    assert np.max(np.abs(loaded.values - TABLE.values)) < 1e-9
+    assert loaded.meta == META
+    doc = json.loads(path.read_text())
+    assert doc["schema"] == "baldwin-correction-table" and doc["version"] == 1
+
+
+def doc() -> dict[str, object]:
+    return json.loads(TABLE.to_json())  # type: ignore[no-any-return]
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d.pop("axis"), "missing field 'axis'"),
+        (lambda d: d.pop("residual_counts_rms"), "missing field 'residual_counts_rms'"),
+        (lambda d: d.update(values=d["values"][:-1]), "expected 128 numbers, got 127"),
+        (lambda d: d["values"].__setitem__(5, "x"), "entry 5 is 'x'"),
+        (lambda d: d.update(version=2), "reads version 1, got 2"),
+        (lambda d: d.update(axis="x"), "field 'axis'"),
+        (lambda d: d.update(node=0), "field 'node'"),
+        (lambda d: d.update(method="magic"), "field 'method'"),
+        (lambda d: d.update(residual_counts_rms=-1), "residual_counts_rms"),
+    ],
+)
+def test_bad_files_are_refused_naming_file_and_field(
+    tmp_path: Path, change: object, message: str
+) -> None:
+    d = doc()
+    change(d)  # type: ignore[operator]
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(d))
+    with pytest.raises(TableError) as info:
+        load_table(path)
+    assert str(path) in str(info.value)
+    assert message in str(info.value)
+
+
+def test_non_finite_value_is_refused(tmp_path: Path) -> None:
+    text = TABLE.to_json().replace('"values": [\n    ', '"values": [\n    NaN, ', 1)
+    d = json.loads(text)
+    d["values"] = d["values"][:128]
+    path = tmp_path / "nan.json"
+    path.write_text(json.dumps(d))
+    with pytest.raises(TableError, match="entry 0 is nan"):
+        load_table(path)
+
+
+def test_non_monotonic_table_is_refused_with_the_rebalance_message(tmp_path: Path) -> None:
+    d = doc()
+    # harmonic 20 of 1.2 counts: slope 1.2 * 20 * 2 pi / 128 = 1.178 >= 1
+    d["values"] = (1.2 * np.sin(2 * np.pi * 20 * K / 128)).tolist()
+    path = tmp_path / "steep.json"
+    path.write_text(json.dumps(d))
+    with pytest.raises(TableError) as info:
+        load_table(path)
+    text = str(info.value)
+    assert "non-monotonic" in text and "rebalanced" in text and str(path) in text
+    assert "dT/dr = 1.178" in text
+
+
+def test_not_json_names_line(tmp_path: Path) -> None:
+    path = tmp_path / "x.json"
+    path.write_text("{\n  oops\n}")
+    with pytest.raises(TableError, match=r"x\.json: not JSON: line 2"):
+        load_table(path)
+
+
+def test_parse_refuses_wrong_top_level() -> None:
+    with pytest.raises(TableError, match="expected a JSON object"):
+        parse_table("[1, 2]", "t.json")
