@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-BENCHMARKS = ("protocol", "encoder")
+BENCHMARKS = ("protocol", "encoder", "pointing")
 """Modules benchmarks.bench_<name>, each with run(quick) -> dict of figures."""
 
 

@@ -1,0 +1,204 @@
+"""``baldwin pointing``: correct a position, fit a model, first-light model."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import PointingError
+from ..pointing import CorrectionState, PointingModel, Refraction
+from ..pointing.fit import DEFAULT_TERMS, ModelFit, first_light, fit_model
+from ..pointing.modelfile import load_model, model_document, save_model
+from ..pointing.session import Session, load_session
+
+
+def _numbers(text: str, count: int, what: str) -> list[float]:
+    parts = [p for p in text.split(",") if p.strip()]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{what}: expected {count} numbers, got {text!r}"
+        ) from None
+    if len(values) != count:
+        raise argparse.ArgumentTypeError(f"{what}: expected {count} numbers, got {len(values)}")
+    return values
+
+
+def _model_arg(text: str) -> PointingModel:
+    values: dict[str, float] = {}
+    for item in text.split(","):
+        if not item.strip():
+            continue
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise argparse.ArgumentTypeError(f"--model: expected P1=..,P2=.., got {item!r}")
+        try:
+            values[name.strip().upper()] = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--model: {name}: not a number: {value!r}") from None
+    try:
+        return PointingModel.from_mapping(values)
+    except PointingError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("pointing", help="pointing corrections and models")
+    psub = p.add_subparsers(dest="pointing_command", required=True, metavar="ACTION")
+    c = psub.add_parser("correct", help="the corrections at one position, as JSON")
+    c.add_argument("--az", type=float, required=True, help="deg")
+    c.add_argument("--el", type=float, required=True, help="deg")
+    group = c.add_mutually_exclusive_group()
+    group.add_argument("--model", type=_model_arg, help="P1=..,P2=.. in arcsec (others 0)")
+    group.add_argument("--model-file", type=Path)
+    c.add_argument(
+        "--refraction",
+        type=lambda s: _numbers(s, 3, "--refraction"),
+        help="R0,B1,B2 (arcsec, deg, deg)",
+    )
+    c.add_argument("--manual", type=lambda s: _numbers(s, 2, "--manual"), help="AZ,EL deg")
+    c.add_argument("--offsets", type=lambda s: _numbers(s, 2, "--offsets"), help="AZ,EL deg")
+    c.add_argument(
+        "--direction",
+        choices=("setpoint", "readout"),
+        default="setpoint",
+        help="setpoint: --az/--el are ideal; readout: they are encoder-frame",
+    )
+    c.set_defaults(func=run_correct)
+    f = psub.add_parser("fit", help="fit a pointing model to a session CSV")
+    f.add_argument("points", type=Path)
+    f.add_argument("--terms", default=",".join(DEFAULT_TERMS), help="default: all but P6")
+    f.add_argument("--base-model", type=Path, help="the model loaded during the session")
+    f.add_argument("-o", "--output", type=Path, help="model file to write")
+    f.add_argument("--plot", type=Path, help="PNG of residuals against az and el")
+    f.add_argument("--json", action="store_true")
+    f.set_defaults(func=run_fit)
+    fl = psub.add_parser("firstlight", help="P1, P2, P7 from two or three sources")
+    fl.add_argument("points", type=Path)
+    fl.add_argument("-o", "--output", type=Path)
+    fl.add_argument("--json", action="store_true")
+    fl.set_defaults(func=run_firstlight)
+
+
+def run_correct(args: argparse.Namespace) -> int:
+    model = load_model(args.model_file) if args.model_file else (args.model or PointingModel())
+    state = CorrectionState(model=model)
+    if args.refraction:
+        state = state.with_refraction("new", Refraction(*args.refraction))
+    if args.manual:
+        state = state.with_manual("az", "absolute", args.manual[0])
+        state = state.with_manual("el", "absolute", args.manual[1])
+    if args.offsets:
+        state = state.with_offset("az", "absolute", args.offsets[0])
+        state = state.with_offset("el", "absolute", args.offsets[1])
+    if args.direction == "setpoint":
+        result = state.setpoint(args.az, args.el)
+        position = {"az": result.encoder_az, "el": result.encoder_el}
+    else:
+        result = state.readout(args.az, args.el)
+        position = {"az": result.ideal_az, "el": result.ideal_el}
+    out = {
+        "input": {
+            "az": args.az,
+            "el": args.el,
+            "direction": args.direction,
+            "model_arcsec": model.as_dict(),
+            "refraction": dict(zip(("R0", "B1", "B2"), args.refraction or (0, 0, 0), strict=True)),
+            "manual_deg": args.manual or [0.0, 0.0],
+            "offsets_deg": args.offsets or [0.0, 0.0],
+        },
+        **result.to_dict(),
+        "position_deg": position,
+    }
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+def _plot(path: Path, session: Session, fit: ModelFit) -> None:
+    from ..plots import pyplot
+
+    plt = pyplot()
+    cos_el = np.cos(np.radians(session.el))
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharey=True)
+    keep = np.ones(len(session), dtype=bool)
+    keep[list(fit.outliers)] = False
+    for col, (x, label) in enumerate(
+        ((session.az, "azimuth (deg)"), (session.el, "elevation (deg)"))
+    ):
+        for row, (before, after, name) in enumerate(
+            (
+                (session.offset_az * cos_el, fit.residual_az_sky, "azimuth x cos El"),
+                (session.offset_el, fit.residual_el, "elevation"),
+            )
+        ):
+            ax = axes[row, col]
+            ax.plot(x, before, "o", ms=3, alpha=0.5, label="before")
+            ax.plot(x[keep], after[keep], "o", ms=3, label="after")
+            if fit.outliers:
+                ax.plot(x[~keep], after[~keep], "rx", label="rejected")
+            ax.set_xlabel(label)
+            ax.set_ylabel(f"{name} residual (arcsec)")
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"sky RMS {fit.rms_before:.1f} -> {fit.rms_after:.2f} arcsec, {fit.used} points")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    session = load_session(args.points)
+    base = load_model(args.base_model) if args.base_model else None
+    terms = tuple(t.strip().upper() for t in args.terms.split(",") if t.strip())
+    fit = fit_model(session, terms, base)
+    if args.output:
+        save_model(
+            args.output,
+            model_document(
+                fit.model,
+                fit.used,
+                fit.rms_after,
+                str(args.points),
+                fit.terms,
+                fit.sigma,
+                f"fit on top of {args.base_model}" if args.base_model else "",
+            ),
+        )
+    if args.plot:
+        _plot(args.plot, session, fit)
+    if args.json:
+        print(json.dumps(fit.to_dict(), indent=2))
+    else:
+        print(fit.table())
+        if args.output:
+            print(f"wrote {args.output}")
+    return 0
+
+
+def run_firstlight(args: argparse.Namespace) -> int:
+    session = load_session(args.points)
+    result = first_light(session)
+    model = result.model()
+    if args.output:
+        save_model(
+            args.output,
+            model_document(
+                model, result.points, 0.0, str(args.points), ("P1", "P2", "P7"), None, "first light"
+            ),
+        )
+    out = {"P1": result.p1, "P2": result.p2, "P7": result.p7, "points": result.points}
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(
+            f"first light from {result.points} sources: P1 {result.p1:+.2f}, "
+            f"P2 {result.p2:+.2f}, P7 {result.p7:+.2f} arcsec"
+        )
+        if args.output:
+            print(f"wrote {args.output}")
+    return 0

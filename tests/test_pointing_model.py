@@ -1,0 +1,260 @@
+"""The pointing corrections against formulas written here independently."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drivers.errors import PointingError
+from drivers.pointing import CorrectionState, PointingModel, Refraction
+from drivers.pointing.model import MODEL_LIMIT_ARCSEC, PARAMETERS
+
+POSITIONS = [(0.0, 10.0), (37.0, 45.0), (123.0, 60.0), (250.0, 75.0), (-60.0, 30.0), (400.0, 20.0)]
+
+
+def sec(el: float) -> float:
+    return 1.0 / math.cos(el * math.pi / 180.0)
+
+
+def tan(el: float) -> float:
+    return math.tan(el * math.pi / 180.0)
+
+
+def s(x: float) -> float:
+    return math.sin(x * math.pi / 180.0)
+
+
+def c(x: float) -> float:
+    return math.cos(x * math.pi / 180.0)
+
+
+# (parameter, dAz(az, el), dEl(az, el)) per arcsec of the parameter: SPEC section 4
+EXPECTED = [
+    ("P1", lambda a, e: 1.0, lambda a, e: 0.0),
+    ("P2", lambda a, e: sec(e), lambda a, e: 0.0),
+    ("P3", lambda a, e: tan(e), lambda a, e: 0.0),
+    ("P4", lambda a, e: -c(a) * tan(e), lambda a, e: s(a)),
+    ("P5", lambda a, e: s(a) * tan(e), lambda a, e: c(a)),
+    ("P7", lambda a, e: 0.0, lambda a, e: 1.0),
+    ("P8", lambda a, e: 0.0, lambda a, e: s(e)),
+    ("P9", lambda a, e: 0.0, lambda a, e: c(e)),
+]
+
+
+@pytest.mark.parametrize(("name", "f_az", "f_el"), EXPECTED)
+@pytest.mark.parametrize(("az", "el"), POSITIONS)
+def test_each_parameter_alone(name: str, f_az, f_el, az: float, el: float) -> None:  # type: ignore[no-untyped-def]
+    value = 37.5  # arcsec
+    model = PointingModel.from_mapping({name: value})
+    daz, delv, sat_az, sat_el = model.correction(az, el)
+    assert daz == pytest.approx(value * f_az(az, el), abs=1e-9)
+    assert delv == pytest.approx(value * f_el(az, el), abs=1e-9)
+    assert not sat_az and not sat_el
+    vec = model.correction_array(np.array([az]), np.array([el]))
+    assert vec[0][0] == pytest.approx(daz, abs=1e-9) and vec[1][0] == pytest.approx(delv, abs=1e-9)
+
+
+def test_p8_and_p9_differ_where_sin_and_cos_do() -> None:
+    p8 = PointingModel.from_mapping({"P8": 10.0})
+    p9 = PointingModel.from_mapping({"P9": 10.0})
+    # at El 10 deg: P8 gives 10 sin 10 = 1.736, P9 gives 10 cos 10 = 9.848 arcsec
+    assert p8.correction(0, 10)[1] == pytest.approx(1.7364818, abs=1e-6)
+    assert p9.correction(0, 10)[1] == pytest.approx(9.8480775, abs=1e-6)
+    # at El 80 deg they swap
+    assert p8.correction(0, 80)[1] == pytest.approx(9.8480775, abs=1e-6)
+    assert p9.correction(0, 80)[1] == pytest.approx(1.7364818, abs=1e-6)
+    # and neither touches azimuth
+    assert p8.correction(77, 80)[0] == 0.0 and p9.correction(77, 80)[0] == 0.0
+
+
+def tpoint_altaz(az: float, el: float, **t: float) -> tuple[float, float]:
+    """TPOINT's alt-az terms, in its own notation (encoder - ideal convention)."""
+    g = t.get
+    da = (
+        -g("IA", 0)
+        - g("CA", 0) * sec(el)
+        - g("NPAE", 0) * tan(el)
+        - g("AN", 0) * s(az) * tan(el)
+        - g("AW", 0) * c(az) * tan(el)
+    )
+    de = (
+        g("IE", 0)
+        - g("AN", 0) * c(az)
+        + g("AW", 0) * s(az)
+        + g("HESE", 0) * s(el)
+        + g("HECE", 0) * c(el)
+    )
+    return da, de
+
+
+@pytest.mark.parametrize("term", ["IA", "CA", "NPAE", "AN", "AW", "IE", "HESE", "HECE"])
+def test_tpoint_mapping_and_sign_convention_are_pinned(term: str) -> None:
+    model = PointingModel.from_tpoint(**{term: 20.0})
+    for az, el in POSITIONS:
+        daz, delv, _, _ = model.correction(az, el)
+        expected = tpoint_altaz(az, el, **{term: 20.0})
+        assert (daz, delv) == pytest.approx(expected, abs=1e-9)
+    documented = {p.name: p.tpoint for p in PARAMETERS}
+    assert documented["P1"] == "-IA" and documented["P5"] == "-AN" and documented["P4"] == "+AW"
+
+
+def test_positive_correction_moves_the_encoder_up_and_the_readout_down() -> None:
+    """SPEC section 3: loading +d makes the displayed ideal drop by d at once; a
+    source centred before needs an offset of -d to be centred again."""
+    before = CorrectionState()
+    loaded = before.with_model("new", PointingModel.from_mapping({"P1": 100.0}))
+    enc = before.setpoint(120.0, 40.0).encoder_az
+    assert loaded.readout(enc, 40.0).ideal_az == pytest.approx(120.0 - 100 / 3600, abs=1e-12)
+    assert loaded.setpoint(120.0, 40.0).encoder_az == pytest.approx(enc + 100 / 3600, abs=1e-12)
+    recentred = loaded.with_offset("az", "absolute", -100 / 3600)
+    assert recentred.setpoint(120.0, 40.0).encoder_az == pytest.approx(enc, abs=1e-12)
+
+
+def test_manual_azimuth_is_a_sky_angle_divided_by_cos_el_in_radians() -> None:
+    state = CorrectionState().with_manual("az", "absolute", 600 / 3600)
+    el = np.linspace(30.0, 80.0, 501)
+    servo = np.array([state.setpoint(10.0, e).manual_az for e in el])
+    assert servo == pytest.approx(600.0 / np.cos(np.radians(el)), rel=1e-12)
+    assert np.all(np.diff(servo) > 0)  # monotonic: the degrees-as-radians bug oscillates
+    assert np.all(np.diff(servo, 2) > 0)  # and smooth (convex, no wiggles)
+    buggy = 600.0 / np.abs(np.cos(el))  # what the ACU bug computed
+    assert not np.all(np.diff(buggy) > 0)
+
+
+def test_refraction_formula() -> None:
+    r = Refraction(60.0, 4.5, 2.5)
+    for el in (5.0, 20.0, 45.0, 80.0):
+        expected = 60.0 * abs(math.tan(math.radians(90 - el - 4.5 / (el + 2.5))))
+        assert r.correction(el)[0] == pytest.approx(expected, rel=1e-12)
+    assert Refraction().correction(30.0) == (0.0, False)
+
+
+def test_near_the_zenith_corrections_saturate_smoothly_and_say_so() -> None:
+    state = CorrectionState(
+        model=PointingModel.from_mapping({"P2": 40.0, "P3": 60.0, "P5": 30.0}),
+    ).with_manual("az", "absolute", 0.5)
+    el = np.concatenate([np.linspace(85.0, 90.0, 200001)])
+    result = state.setpoint_array(np.full_like(el, 200.0), el)
+    assert np.all(np.abs(result.model_az) <= MODEL_LIMIT_ARCSEC)
+    assert np.all(np.abs(result.manual_az) <= 3 * 3600)
+    assert np.all(np.isfinite(result.total_az))
+    # no jump: between 0.09 arcsec steps of elevation the total moves smoothly
+    steps = np.abs(np.diff(result.total_az))
+    assert steps.max() < 5.0
+    assert steps[-1000:].max() < 1e-3  # flat against the limit at the zenith
+    assert result.saturated[-1] & 1 and result.saturated[-1] & 8
+    scalar = state.setpoint(200.0, 90.0)
+    assert "model_az" in scalar.saturated_names and "manual_az" in scalar.saturated_names
+    assert state.setpoint(200.0, 45.0).saturated_names == []
+
+
+def test_readout_inverts_setpoint_to_1e6_arcsec_over_the_whole_range() -> None:
+    state = (
+        CorrectionState(
+            model=PointingModel((45.0, -30.0, 20.0, 12.0, -15.0, 0.0, 35.0, -10.0, 50.0)),
+            refraction=Refraction(62.0, 4.5, 2.5),
+        )
+        .with_manual("az", "absolute", 0.02)
+        .with_manual("el", "absolute", -0.01)
+    )
+    state = state.with_offset("az", "absolute", 0.003).with_offset("el", "absolute", -0.002)
+    az, el = np.meshgrid(
+        np.linspace(-90, 450, 541),
+        np.concatenate([np.linspace(0, 89, 90), np.linspace(89, 90, 101)]),
+    )
+    az, el = az.ravel(), el.ravel()
+    sp = state.setpoint_array(az, el)
+    back = state.readout_array(sp.encoder_az, sp.encoder_el)
+    assert np.max(np.abs(back.ideal_az - az)) * 3600 < 1e-6
+    assert np.max(np.abs(back.ideal_el - el)) * 3600 < 1e-6
+    for a, e in [(0.0, 0.0), (359.9, 89.999), (-90.0, 90.0), (450.0, 45.0), (10.0, 89.57)]:
+        r = state.readout(*(lambda x: (x.encoder_az, x.encoder_el))(state.setpoint(a, e)))
+        assert abs(r.ideal_az - a) * 3600 < 1e-6 and abs(r.ideal_el - e) * 3600 < 1e-6
+
+
+def test_scalar_and_vector_agree() -> None:
+    state = CorrectionState(
+        model=PointingModel((5.0, 3.0, -2.0, 1.0, 4.0, 0.0, -6.0, 2.0, 8.0)),
+        refraction=Refraction(55.0, 4.0, 2.0),
+    )
+    rng = np.random.default_rng(8)
+    az, el = rng.uniform(-90, 450, 300), rng.uniform(0, 90, 300)
+    vec = state.setpoint_array(az, el)
+    for i in range(300):
+        one = state.setpoint(float(az[i]), float(el[i]))
+        assert one.total_az == pytest.approx(vec.total_az[i], abs=1e-9)
+        assert one.total_el == pytest.approx(vec.total_el[i], abs=1e-9)
+
+
+def test_every_result_reports_each_contribution_and_the_total() -> None:
+    state = CorrectionState(
+        model=PointingModel.from_mapping({"P1": 10.0, "P7": 5.0}),
+        refraction=Refraction(60.0, 4.5, 2.5),
+    )
+    state = state.with_manual("el", "absolute", 2 / 3600).with_offset("az", "absolute", 3 / 3600)
+    r = state.setpoint(30.0, 40.0)
+    assert r.total_az == pytest.approx(r.model_az + r.manual_az + r.offset_az)
+    assert r.total_el == pytest.approx(r.model_el + r.refraction_el + r.manual_el + r.offset_el)
+    assert (r.model_az, r.offset_az, r.manual_el) == pytest.approx((10.0, 3.0, 2.0))
+    d = r.to_dict()
+    assert set(d["contributions_arcsec"]) == {"model", "refraction", "manual", "offsets"}
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda s: s.with_manual("az", "absolute", 3.5), "outside -3..3 deg"),
+        (
+            lambda s: s.with_manual("el", "relative", 2.0).with_manual("el", "relative", 1.5),
+            "accumulate to 3.5",
+        ),
+        (lambda s: s.with_manual("az", "relative", math.nan), "finite"),
+        (lambda s: s.with_manual("x", "absolute", 1.0), "axis"),
+        (lambda s: s.with_offset("az", "sideways", 1.0), "offset mode"),
+        (lambda s: s.with_offset("el", "absolute", 30.0), "was arcsec meant"),
+        (lambda s: s.with_model("new"), "needs the nine"),
+        (lambda s: s.setpoint(math.inf, 30.0), "azimuth must be a finite"),
+        (lambda s: s.readout(10.0, math.nan), "elevation must be a finite"),
+    ],
+)
+def test_bad_requests_are_refused_and_change_nothing(change, message: str) -> None:  # type: ignore[no-untyped-def]
+    state = CorrectionState().with_manual("el", "absolute", 0.0)
+    with pytest.raises(PointingError, match=message):
+        change(state)
+    assert state == CorrectionState()
+
+
+def test_model_validation() -> None:
+    with pytest.raises(PointingError, match="P6 is unused"):
+        PointingModel((0, 0, 0, 0, 0, 1.0, 0, 0, 0))
+    with pytest.raises(PointingError, match="expected 9"):
+        PointingModel((0.0,) * 8)  # type: ignore[arg-type]
+    with pytest.raises(PointingError, match="finite"):
+        PointingModel((0, 0, math.nan, 0, 0, 0, 0, 0, 0))
+    with pytest.raises(PointingError, match="unknown parameters"):
+        PointingModel.from_mapping({"P10": 1.0})
+    with pytest.raises(PointingError, match="2 deg"):
+        PointingModel.from_mapping({"P1": 8000.0})
+
+
+def test_refraction_validation() -> None:
+    with pytest.raises(PointingError, match="El \\+ B2 reach 0 at El = 30"):
+        Refraction(60.0, 4.5, -30.0)
+    with pytest.raises(PointingError, match="R0"):
+        Refraction(-1.0, 4.5, 2.5)
+    with pytest.raises(PointingError, match="finite"):
+        Refraction(60.0, math.inf, 2.5)
+    Refraction(60.0, 4.5, -95.0)  # El + B2 < 0 everywhere in range: allowed
+
+
+def test_stow_reset() -> None:
+    state = CorrectionState(
+        model=PointingModel.from_mapping({"P1": 5.0}), refraction=Refraction(60, 4.5, 2.5)
+    ).with_manual("az", "absolute", 1.0)
+    state = state.with_offset("az", "absolute", 0.1)
+    reset = state.stow_reset()
+    assert reset.model.is_zero and reset.refraction.is_zero and reset.manual_az == 0.0
+    assert reset.offset_az == 0.1  # offsets are the operator's, not part of the model
+    assert state.stow_reset(model=False).model == state.model
