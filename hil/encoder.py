@@ -138,3 +138,22 @@ class EncoderModel:
             cos=np.clip(c_round, -32768, 32767).astype(np.int16),
             saturated=saturated,
         )
+
+
+def reference_reading(coarse_gray: int, sin: int, cos: int) -> float:
+    """The reference reading (counts, [0, 2^20)) the ACU closes its servo on
+    (ICD section 2): atan2 of the raw words fused with the coarse word. The
+    simulator's own implementation: it shares no code with drivers/."""
+    import math
+
+    binary = coarse_gray
+    shift = coarse_gray >> 1
+    while shift:
+        binary ^= shift
+        shift >>= 1
+    f = PERIOD * math.atan2(sin, cos) / (2.0 * math.pi)
+    if f < 0:
+        f += PERIOD
+    centre = 64.0 * binary + 32.0
+    n = math.floor((centre - f) / PERIOD + 0.5)
+    return (PERIOD * n + f) % COUNTS_PER_TURN

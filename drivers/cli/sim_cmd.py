@@ -1,0 +1,119 @@
+"""``baldwin sim``: the simulated antenna on a bus, until stopped."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+from typing import Any
+
+from hil import faults as faults_module
+from hil.faults import load_scenario
+from hil.runner import Runner
+from hil.simulator import SimConfig, Simulator
+
+TRANSPORTS = ("virtual", "serial", "remote", "socketcan")
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "sim",
+        help="run the simulated antenna (encoders, EIUs, ACU) on a bus",
+        description="Run the simulator until stopped (Ctrl-C, SIGTERM) or --duration, and say "
+        "where to connect.",
+        epilog="Scenario files:\n" + (faults_module.__doc__ or ""),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--transport", choices=TRANSPORTS, default="serial")
+    p.add_argument(
+        "--channel",
+        default=None,
+        help="virtual/remote: channel name (default baldwin); socketcan: interface (default vcan0)",
+    )
+    p.add_argument("--port", type=int, default=0, help="remote hub TCP port (0: any free one)")
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="pace in real time (implied for serial, remote and socketcan)",
+    )
+    p.add_argument("--rate", type=float, default=1000.0, help="EIU sample rate, Hz (100..4000)")
+    p.add_argument("--scenario", type=Path, help="TOML file of faults (format below)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    faults = load_scenario(args.scenario) if args.scenario else []
+    serial = args.transport == "serial"
+    sim = Simulator(
+        SimConfig(sample_rate_hz=args.rate, seed=args.seed, serial_counters=serial), faults
+    )
+    realtime = args.realtime or args.transport != "virtual"
+    hub = None
+    transport: Any
+    if args.transport == "serial":
+        from hil.transport import SerialTransport
+
+        transport = SerialTransport()
+        where = f"serial port {transport.path} (921600 8N1, COBS frames)"
+    else:
+        import can
+
+        from hil.transport import CanTransport
+
+        if args.transport == "remote":
+            from hil.transport import RemoteHub
+
+            channel = args.channel or "baldwin"
+            hub = RemoteHub(channel, args.port)
+            bus = can.Bus(interface="virtual", channel=channel)
+            where = f"remote hub {hub.url} (python-can interface 'remote', channel {hub.url})"
+        elif args.transport == "socketcan":
+            channel = args.channel or "vcan0"
+            try:
+                bus = can.Bus(interface="socketcan", channel=channel)
+            except (OSError, can.CanError) as err:
+                raise OSError(
+                    f"cannot open socketcan {channel}: {err} (no SocketCAN in this "
+                    "kernel? see udev/setup-vcan.sh)"
+                ) from err
+            where = f"socketcan {channel}"
+        else:
+            channel = args.channel or "baldwin"
+            bus = can.Bus(interface="virtual", channel=channel)
+            where = f"virtual channel {channel} (this process only)"
+        transport = CanTransport(bus)
+    print(
+        f"simulator ready: {where}; EIU {args.rate:g} Hz, nodes EIU 0x11/0x12, "
+        f"ACU 0x21/0x22, seed {args.seed}",
+        flush=True,
+    )
+
+    def on_fault(event: faults_module.FaultEvent) -> None:
+        print(
+            f"t={event.t:.3f} s fault {event.kind} node 0x{event.node:02X} {event.edge}",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    runner = Runner(sim, transport, realtime, on_fault)
+
+    def stop(signum: int, frame: object) -> None:
+        runner.stop.set()
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    try:
+        runner.run(args.duration)
+    finally:
+        transport.close()
+        if hub is not None:
+            hub.close()
+    print(
+        f"simulator stopped at t={sim.t:.3f} s: {sim.tick} samples, "
+        f"{sim.received_setpoints} setpoints received, {sim.rejected_frames} rejected",
+        flush=True,
+    )
+    return 0

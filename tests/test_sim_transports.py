@@ -1,0 +1,208 @@
+"""The simulator's frames on every transport, decoded with protocol/ on the far side."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+from collections import Counter
+
+import can
+import pytest
+import serial
+
+from hil.faults import Fault
+from hil.runner import Runner
+from hil.simulator import SimConfig, Simulator
+from hil.transport import CanTransport, RemoteHub, SerialTransport
+from protocol import (
+    DriveMode,
+    DriveSetpoint,
+    EncoderSample,
+    Message,
+    ProtocolError,
+    StreamDecoder,
+    decode_can,
+    encode_can,
+    encode_serial,
+)
+
+
+def drain(bus: can.BusABC, wait: float = 0.5) -> list[Message | ProtocolError]:
+    out: list[Message | ProtocolError] = []
+    deadline = time.monotonic() + wait
+    while time.monotonic() < deadline:
+        msg = bus.recv(timeout=0.05)
+        if msg is None:
+            if out:
+                break
+            continue
+        try:
+            out.append(decode_can(msg.arbitration_id, bytes(msg.data)))
+        except ProtocolError as err:
+            out.append(err)
+    return out
+
+
+def kinds(items: list[Message | ProtocolError]) -> Counter[str]:
+    return Counter(type(x).__name__ for x in items)
+
+
+def setpoint_frame(counter: int) -> can.Message:
+    arbitration_id, data = encode_can(DriveSetpoint(0x21, counter, 1000, 0, DriveMode.STOP))
+    return can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
+
+
+def test_virtual_bus() -> None:
+    sim = Simulator(SimConfig(seed=1), [Fault("corrupt", 0x11, 0.05, 0.01)])
+    transport = CanTransport(can.Bus(interface="virtual", channel="t-virtual"))
+    peer = can.Bus(interface="virtual", channel="t-virtual")
+    try:
+        Runner(sim, transport, realtime=False).run(0.2)
+        got = drain(peer)
+        counts = kinds(got)
+        # 10 ms of corruption on EIU-AZ: its frames fail their crc on the far side
+        assert counts["EncoderSample"] + counts["CrcMismatch"] == 2 * 200
+        assert 10 <= counts["CrcMismatch"] <= 11
+        assert counts["AxisStatus"] == 40 and counts["Heartbeat"] == 8
+        peer.send(setpoint_frame(1))
+        time.sleep(0.05)
+        transport.poll(sim)
+        assert sim.received_setpoints == 1
+    finally:
+        peer.shutdown()
+        transport.close()
+
+
+def test_serial_pty_opened_with_pyserial() -> None:
+    sim = Simulator(SimConfig(seed=2, serial_counters=True), [Fault("garbage", 0x11, 0.05)])
+    transport = SerialTransport()
+    port = serial.serial_for_url(transport.path, baudrate=921600, timeout=0.05)
+    try:
+        Runner(sim, transport, realtime=False).run(0.1)
+        decoder = StreamDecoder("test")
+        items: list[Message | ProtocolError] = []
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline:
+            chunk = port.read(65536)
+            if not chunk and items:
+                break
+            items += decoder.feed(chunk)
+        samples = [x for x in items if isinstance(x, EncoderSample)]
+        # the garbage has no 0x00, so it swallows the frame after it: that one is lost
+        # and the decoder is back at the next delimiter
+        assert len(samples) == 199
+        assert samples[-1].counter == 100  # 16-bit counters on the serial link
+        assert any(isinstance(x, ProtocolError) for x in items)  # the garbage burst
+        port.write(encode_serial(DriveSetpoint(0x22, 7, 0, 0, DriveMode.STOP)))
+        port.flush()
+        time.sleep(0.05)
+        transport.poll(sim)
+        assert sim.received_setpoints == 1
+    finally:
+        port.close()
+        transport.close()
+
+
+def test_remote_hub_serves_several_clients() -> None:
+    hub = RemoteHub("t-remote")
+    transport = CanTransport(can.Bus(interface="virtual", channel="t-remote"))
+    a = can.Bus(interface="remote", channel=hub.url)
+    b = can.Bus(interface="remote", channel=hub.url)
+    try:
+        time.sleep(0.2)
+        sim = Simulator(SimConfig(seed=3))
+        Runner(sim, transport, realtime=False).run(0.05)
+        for client in (a, b):
+            counts = kinds(drain(client, 2.0))
+            assert counts["EncoderSample"] == 100 and counts["AxisStatus"] == 10
+        a.send(setpoint_frame(9))
+        time.sleep(0.3)
+        transport.poll(sim)
+        assert sim.received_setpoints == 1
+    finally:
+        a.shutdown()
+        b.shutdown()
+        transport.close()
+        hub.close()
+
+
+def socketcan_missing() -> str | None:
+    try:
+        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    except (OSError, AttributeError) as err:
+        return f"no SocketCAN in this kernel ({err}); set up vcan with udev/setup-vcan.sh"
+    try:
+        s.bind(("vcan0",))
+    except OSError as err:
+        return f"no vcan0 ({err}); run udev/setup-vcan.sh"
+    finally:
+        s.close()
+    return None
+
+
+@pytest.mark.skipif(socketcan_missing() is not None, reason=str(socketcan_missing()))
+def test_socketcan_vcan0() -> None:
+    transport = CanTransport(can.Bus(interface="socketcan", channel="vcan0"))
+    peer = can.Bus(interface="socketcan", channel="vcan0")
+    try:
+        Runner(Simulator(SimConfig(seed=4)), transport, realtime=False).run(0.05)
+        assert kinds(drain(peer))["EncoderSample"] == 100
+    finally:
+        peer.shutdown()
+        transport.close()
+
+
+def start_sim(*args: str) -> tuple[subprocess.Popen[str], str]:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "drivers.cli", "sim", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None
+    line = proc.stdout.readline()
+    assert line.startswith("simulator ready"), line + (proc.stderr.read() if proc.stderr else "")
+    return proc, line
+
+
+def test_cross_process_serial_in_real_time() -> None:
+    proc, line = start_sim("--transport", "serial", "--duration", "3")
+    try:
+        path = line.split("serial port ")[1].split(" ")[0]
+        port = serial.serial_for_url(path, baudrate=921600, timeout=0.05)
+        decoder = StreamDecoder(path)
+        items: list[Message | ProtocolError] = []
+        port.read(65536)
+        start = time.monotonic()
+        while time.monotonic() - start < 1.0:
+            items += decoder.feed(port.read(65536))
+        elapsed = time.monotonic() - start
+        port.write(encode_serial(DriveSetpoint(0x21, 1, 0, 0, DriveMode.STOP)))
+        port.flush()
+        port.close()
+        per_eiu = sum(isinstance(x, EncoderSample) and x.node == 0x11 for x in items) / elapsed
+        assert 900 < per_eiu < 1100  # 1 kHz in real time
+        assert not any(isinstance(x, ProtocolError) for x in items[1:])
+    finally:
+        out, _ = proc.communicate(timeout=10)
+    assert proc.returncode == 0
+    assert "1 setpoints received" in out
+
+
+def test_cross_process_remote_hub() -> None:
+    proc, line = start_sim("--transport", "remote", "--duration", "3")
+    try:
+        url = line.split("remote hub ")[1].split(" ")[0]
+        clients = [can.Bus(interface="remote", channel=url) for _ in range(2)]
+        try:
+            for client in clients:
+                counts = kinds(drain(client, 1.0))
+                assert counts["EncoderSample"] > 50
+        finally:
+            for client in clients:
+                client.shutdown()
+    finally:
+        proc.communicate(timeout=10)
+    assert proc.returncode == 0
