@@ -29,7 +29,7 @@ from .acu import COUNTS_PER_DEG, AcuAxis
 from .axis import AZ_LIMITS, EL_LIMITS, AxisDynamics, AxisLimits
 from .encoder import REALISTIC, EncoderErrors, EncoderModel, reference_reading
 from .faults import Fault, FaultSchedule
-from .sky import Sky
+from .sky import REALISTIC_SKY, Sky
 
 EL_ENCODER = replace(
     REALISTIC,
@@ -63,7 +63,7 @@ class SimConfig:
     az_limits: AxisLimits = AZ_LIMITS
     el_limits: AxisLimits = EL_LIMITS
     wander: float = 0.005
-    sky: Sky = field(default_factory=Sky)
+    sky: Sky = REALISTIC_SKY
     serial_counters: bool = False
     """16-bit counters (the serial link) instead of 8-bit (CAN)."""
     seed: int = 0

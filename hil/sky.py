@@ -65,3 +65,10 @@ class Sky:
         the encoder position the loaded corrections gave."""
         true_az, true_el = self.encoder_for(az, el)
         return (true_az - enc_az) * 3600.0, (true_el - enc_el) * 3600.0
+
+
+REALISTIC_SKY = Sky(
+    model=(95.0, -48.0, 22.0, 14.0, -31.0, 0.0, 120.0, -18.0, 64.0), r0=63.0, b1=4.5, b2=2.5
+)
+"""A hidden model of a few arcmin (P1 95", P7 120", flexure 64") and the
+refraction of a mild day: what the bench calibrates away."""
