@@ -17,7 +17,7 @@ from protocol import ProtocolError
 
 from ..errors import BaldwinError
 
-SUBCOMMANDS = ("decode", "table", "pointing", "sim", "protocol")
+SUBCOMMANDS = ("decode", "dump", "record", "replay", "table", "pointing", "sim", "protocol")
 """Modules of drivers.cli, one per subcommand (module ``protocol_cmd`` for ``protocol``)."""
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,8 @@ from hil import faults as faults_module
 from hil.faults import load_scenario
 from hil.runner import Runner
 from hil.simulator import SimConfig, Simulator
+
+from .signals import stop_on_signals
 
 TRANSPORTS = ("virtual", "serial", "remote", "socketcan")
 
@@ -99,14 +100,10 @@ def run(args: argparse.Namespace) -> int:
         )
 
     runner = Runner(sim, transport, realtime, on_fault)
-
-    def stop(signum: int, frame: object) -> None:
-        runner.stop.set()
-
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
     try:
-        runner.run(args.duration)
+        with stop_on_signals() as stop:
+            runner.stop = stop
+            runner.run(args.duration)
     finally:
         transport.close()
         if hub is not None:

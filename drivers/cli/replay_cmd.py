@@ -1,0 +1,50 @@
+"""``baldwin replay IN``: play a recording onto a bus with its original timing."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+from ..link import add_link_arguments, open_link
+from ..recording import FORMATS
+from ..replay import replay
+from .signals import stop_on_signals
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("replay", help="play a recording onto a bus")
+    p.add_argument("input", type=Path)
+    add_link_arguments(p)
+    p.add_argument("--format", choices=FORMATS, default="auto")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="2: twice as fast; 0: as fast as possible (default 1: original timing)",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.speed < 0:
+        raise ValueError(f"--speed must be >= 0, got {args.speed}")
+    link = open_link(args)
+    with stop_on_signals() as stop:
+        return _run(args, link, stop)
+
+
+def _run(args: argparse.Namespace, link: Any, stop: threading.Event) -> int:
+    try:
+        stats = replay(args.input, link, args.speed, args.format, stop)
+    finally:
+        link.close()
+    print(
+        f"replayed {stats.items} items from {args.input} (skipped {stats.skipped}, "
+        f"latest {stats.late_max_s * 1000:.1f} ms behind)",
+        file=sys.stderr,
+        flush=True,
+    )
+    return 0

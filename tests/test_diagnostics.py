@@ -1,0 +1,214 @@
+"""`baldwin dump`, `record` and `replay` with the simulator on the other end."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import can
+import pytest
+import serial
+
+from drivers.cli import main
+from drivers.link import CanLink, SerialLink
+from drivers.recorder import Recorder
+from drivers.recording import read_samples
+from drivers.replay import replay
+from hil.runner import Runner
+from hil.simulator import SimConfig, Simulator
+from hil.transport import CanTransport, SerialTransport
+
+
+def sim_on(channel: str, seconds: float, realtime: bool = False, seed: int = 1) -> int:
+    """Run the simulator on a virtual channel; the number of frames it sent."""
+    transport = CanTransport(can.Bus(interface="virtual", channel=channel))
+    try:
+        Runner(Simulator(SimConfig(seed=seed)), transport, realtime).run(seconds)
+        return transport.sent
+    finally:
+        transport.close()
+
+
+def in_background(fn, *args):  # type: ignore[no-untyped-def]
+    thread = threading.Thread(target=fn, args=args, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_dump_lines_filters_and_stats(capsys: pytest.CaptureFixture[str]) -> None:
+    thread = in_background(sim_on, "t-dump", 3.0, True)
+    time.sleep(0.2)
+    assert (
+        main(
+            [
+                "dump",
+                "-i",
+                "virtual",
+                "-c",
+                "t-dump",
+                "--count",
+                "50",
+                "--node",
+                "0x12",
+                "--type",
+                "encoder",
+            ]
+        )
+        == 0
+    )
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 50
+    for line in lines:
+        left, right = line.split("  ", 1)
+        assert left.startswith("(") and " 192#" in left  # candump -L on the left
+        assert "EncoderSample node=0x12" in right and right.endswith(" ok")
+    assert main(["dump", "-i", "virtual", "-c", "t-dump", "--type", "status", "--count", "4"]) == 0
+    assert all("AxisStatus" in x for x in capsys.readouterr().out.splitlines())
+    assert main(["dump", "-i", "virtual", "-c", "t-dump", "--stats", "--duration", "1.5"]) == 0
+    report = capsys.readouterr().out
+    assert "encoder_sample 0x11" in report and "radius" in report and "lost 0" in report
+    thread.join()
+
+
+@pytest.mark.parametrize("suffix", [".log", ".asc", ".blf", ".csv", ".trc"])
+def test_record_loses_nothing_in_every_format(tmp_path: Path, suffix: str) -> None:
+    path = tmp_path / f"rec{suffix}"
+    link = CanLink(can.Bus(interface="virtual", channel=f"t-rec{suffix}"))
+    recorder = Recorder(link, path)
+    recorder.start()
+    sent = sim_on(f"t-rec{suffix}", 1.0)
+    deadline = time.monotonic() + 10
+    while recorder.stats.received < sent and time.monotonic() < deadline:
+        recorder.pump(0.05)
+    stats = recorder.stop()
+    link.close()
+    assert stats.received == stats.written == sent
+    with can.LogReader(str(path)) as reader:
+        back = [m for m in reader if not m.is_error_frame]
+    assert len(back) == sent
+    samples = read_samples(path)
+    assert len(samples) == 2000  # 1 s of both EIUs, every one
+
+
+def test_record_a_serial_line_with_timestamps(tmp_path: Path) -> None:
+    transport = SerialTransport()
+    port = serial.serial_for_url(transport.path, baudrate=921600, timeout=0.05)
+    path = tmp_path / "line.sercap"
+    recorder = Recorder(SerialLink(port, transport.path), path)
+    recorder.start()
+    sim = Simulator(SimConfig(seed=2, serial_counters=True))
+    runner = Runner(sim, transport, realtime=True)
+    runner.run(0.5)
+    time.sleep(0.2)
+    recorder.pump(0.1)
+    recorder.stop()
+    port.close()
+    transport.close()
+    log = read_samples(path)
+    assert len(log) == 1000 and log.rejected == 0
+    assert log.t[-1] - log.t[0] == pytest.approx(0.5, abs=0.1)
+
+
+def test_replay_keeps_the_original_timing_and_can_go_faster(tmp_path: Path) -> None:
+    path = tmp_path / "orig.log"
+    link = CanLink(can.Bus(interface="virtual", channel="t-rp-src"))
+    recorder = Recorder(link, path)
+    recorder.start()
+    sent = sim_on("t-rp-src", 0.6, realtime=True)
+    time.sleep(0.1)
+    recorder.stop()
+    link.close()
+    for speed, low, high in [(1.0, 0.5, 0.9), (0.0, 0.0, 0.3)]:
+        target = CanLink(can.Bus(interface="virtual", channel=f"t-rp-{speed}"))
+        peer = can.Bus(interface="virtual", channel=f"t-rp-{speed}")
+        start = time.monotonic()
+        stats = replay(path, target, speed)
+        took = time.monotonic() - start
+        got = 0
+        while peer.recv(timeout=0.05) is not None:
+            got += 1
+        peer.shutdown()
+        target.close()
+        assert stats.items == sent and got == sent
+        assert low <= took <= high, (speed, took)
+
+
+def test_replay_a_can_log_onto_a_serial_line(tmp_path: Path) -> None:
+    path = tmp_path / "orig.blf"
+    link = CanLink(can.Bus(interface="virtual", channel="t-x"))
+    recorder = Recorder(link, path)
+    recorder.start()
+    sent = sim_on("t-x", 0.2)
+    while recorder.stats.received < sent:
+        recorder.pump(0.05)
+    recorder.stop()
+    link.close()
+    out = tmp_path / "serial.bin"
+    port = serial.serial_for_url("loop://", timeout=0.05)
+    received = bytearray()
+    done = threading.Event()
+
+    def drain() -> None:  # loop:// holds 4 kB: read while the replay writes
+        while not done.is_set():
+            received.extend(port.read(4096))
+
+    reader = in_background(drain)
+    replay(path, SerialLink(port, "loop://"), 0.0)
+    time.sleep(0.2)
+    done.set()
+    reader.join()
+    port.close()
+    out.write_bytes(bytes(received))
+    assert len(read_samples(out)) == 400
+
+
+def run_cli(*args: str, timeout: float = 20) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "drivers.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def test_a_bus_that_cannot_be_opened_gets_one_error_line() -> None:
+    for args in (
+        ["dump", "-i", "socketcan", "-c", "nosuch0"],
+        ["record", "x.log"],
+        ["replay", "nofile.log", "--serial", "/dev/nosuchtty"],
+    ):
+        out = run_cli(*args)
+        lines = out.stderr.strip().splitlines()
+        assert out.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), args
+
+
+def test_record_across_processes_and_ctrl_c_closes_the_file(tmp_path: Path) -> None:
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "drivers.cli", "sim", "--transport", "remote", "--duration", "6"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert sim.stdout is not None
+    url = sim.stdout.readline().split("remote hub ")[1].split(" ")[0]
+    path = tmp_path / "remote.blf"
+    rec = subprocess.Popen(
+        [sys.executable, "-m", "drivers.cli", "record", str(path), "-i", "remote", "-c", url],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    dump = run_cli("dump", "-i", "remote", "-c", url, "--count", "20", "--type", "status")
+    assert dump.returncode == 0 and len(dump.stdout.splitlines()) == 20
+    time.sleep(1.5)
+    rec.send_signal(signal.SIGINT)
+    _, err = rec.communicate(timeout=10)
+    sim.communicate(timeout=15)
+    assert rec.returncode == 0, err
+    summary = err.strip().splitlines()[-1]
+    written, received = summary.split("recorded ")[1].split(" frames")[0].split(" of ")
+    assert written == received and int(written) > 1000
+    with can.LogReader(str(path)) as reader:
+        assert sum(1 for _ in reader) == int(written)  # flushed and closed: all there
