@@ -1,0 +1,1 @@
+"""The pointing-computer daemon: the loop, its control socket, its state."""

@@ -1,0 +1,51 @@
+"""The simulator and the pointing loop wired together in one process, on the
+simulator's clock (as fast as the CPU allows, deterministic), every frame
+going through protocol/ encoding and decoding as on a real bus."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from drivers.daemon.config import DaemonConfig
+from drivers.daemon.loop import PointingLoop
+from hil.faults import Fault
+from hil.simulator import SimConfig, Simulator
+from protocol import DriveSetpoint, ProtocolError, decode_can, encode_can
+
+
+@dataclass
+class Harness:
+    sim: Simulator
+    loop: PointingLoop
+    sent: list[tuple[float, DriveSetpoint]] = field(default_factory=list)
+
+    @classmethod
+    def make(cls, sim_config: SimConfig | None = None, faults: list[Fault] | None = None,
+             config: DaemonConfig | None = None) -> Harness:
+        return cls(Simulator(sim_config or SimConfig(seed=1), faults), PointingLoop(
+            config or DaemonConfig()))
+
+    def _deliver(self, setpoints: list[DriveSetpoint]) -> None:
+        for sp in setpoints:
+            self.sent.append((self.sim.t, sp))
+            arbitration_id, data = encode_can(sp)
+            self.sim.receive(decode_can(arbitration_id, data))
+
+    def run(self, seconds: float) -> None:
+        every = round(self.sim.config.sample_rate_hz / self.loop.config.setpoint_hz)
+        for _ in range(round(seconds * self.sim.config.sample_rate_hz)):
+            for item in self.sim.step():
+                arbitration_id, data = encode_can(item.message)
+                if item.corrupt and len(data) == 8:
+                    data = bytes([data[0] ^ 0x5A]) + data[1:]
+                try:
+                    msg = decode_can(arbitration_id, data)
+                except ProtocolError as err:
+                    self.loop.on_error(self.sim.t, err)
+                    continue
+                self._deliver(self.loop.on_message(self.sim.t, msg))
+            if self.sim.tick % every == 0:
+                self._deliver(self.loop.tick(self.sim.t))
+
+    def command(self, **req: object) -> dict[str, object]:
+        return self.loop.command(dict(req))
