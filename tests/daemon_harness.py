@@ -20,10 +20,16 @@ class Harness:
     sent: list[tuple[float, DriveSetpoint]] = field(default_factory=list)
 
     @classmethod
-    def make(cls, sim_config: SimConfig | None = None, faults: list[Fault] | None = None,
-             config: DaemonConfig | None = None) -> Harness:
-        return cls(Simulator(sim_config or SimConfig(seed=1), faults), PointingLoop(
-            config or DaemonConfig()))
+    def make(
+        cls,
+        sim_config: SimConfig | None = None,
+        faults: list[Fault] | None = None,
+        config: DaemonConfig | None = None,
+    ) -> Harness:
+        return cls(
+            Simulator(sim_config or SimConfig(seed=1), faults),
+            PointingLoop(config or DaemonConfig()),
+        )
 
     def _deliver(self, setpoints: list[DriveSetpoint]) -> None:
         for sp in setpoints:

@@ -77,8 +77,15 @@ def test_each_fault_stops_both_axes_within_20_ms(name: str, fault: Fault, reason
     h.run(2.5)
     f = h.loop.fault
     assert f is not None and any(r in f.reason for r in reason.split("|")), f
-    bounds = {"stale": 0.01, "invalid": 0.01, "heartbeat": 0.42, "drive": 0.02, "jump": 0.01,
-              "signal": 0.01, "frozen-acu": 1.5}  # s; an ACU ignoring us shows when it diverges
+    bounds = {
+        "stale": 0.035,  # 3 periods + 20 ms margin + one 10 ms tick
+        "invalid": 0.01,
+        "heartbeat": 0.42,
+        "drive": 0.02,
+        "jump": 0.01,
+        "signal": 0.01,
+        "frozen-acu": 1.5,
+    }  # s; an ACU ignoring us shows when it diverges
     assert 1.0 <= f.t <= 1.0 + bounds[name], (name, f.t)
     stops = [(t, sp) for t, sp in h.sent if t >= f.t and sp.mode is DriveMode.STOP]
     for node in (0x21, 0x22):
@@ -150,26 +157,36 @@ def test_scan_runs_in_velocity_mode() -> None:
 
 
 commands = st.one_of(
-    st.builds(lambda a, e: {"cmd": "goto", "az": a, "el": e},
-              st.floats(-120, 480), st.floats(-10, 100)),
-    st.builds(lambda a, v: {"cmd": "offset", "axis": a, "mode": "relative", "value": v},
-              st.sampled_from(["az", "el"]), st.floats(-6, 6)),
-    st.builds(lambda a, v: {"cmd": "pointing_correction", "axis": a, "mode": "absolute",
-                            "value": v}, st.sampled_from(["az", "el"]), st.floats(-4, 4)),
-    st.builds(lambda p: {"cmd": "pointing_model", "mode": "new", "params": {"P1": p, "P3": p}},
-              st.floats(-8000, 8000)),
+    st.builds(
+        lambda a, e: {"cmd": "goto", "az": a, "el": e}, st.floats(-120, 480), st.floats(-10, 100)
+    ),
+    st.builds(
+        lambda a, v: {"cmd": "offset", "axis": a, "mode": "relative", "value": v},
+        st.sampled_from(["az", "el"]),
+        st.floats(-6, 6),
+    ),
+    st.builds(
+        lambda a, v: {"cmd": "pointing_correction", "axis": a, "mode": "absolute", "value": v},
+        st.sampled_from(["az", "el"]),
+        st.floats(-4, 4),
+    ),
+    st.builds(
+        lambda p: {"cmd": "pointing_model", "mode": "new", "params": {"P1": p, "P3": p}},
+        st.floats(-8000, 8000),
+    ),
     st.builds(lambda r: {"cmd": "scan", "axis": "el", "rate": r}, st.floats(-1, 1)),
     st.just({"cmd": "stop"}),
     st.just({"cmd": "reset"}),
-    st.builds(lambda v: {"cmd": "offset", "axis": "el", "mode": "absolute", "value": v},
-              st.one_of(st.just(math.nan), st.just(math.inf), st.floats(-10, 10))),
+    st.builds(
+        lambda v: {"cmd": "offset", "axis": "el", "mode": "absolute", "value": v},
+        st.one_of(st.just(math.nan), st.just(math.inf), st.floats(-10, 10)),
+    ),
 )
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(commands, st.floats(0.0, 0.3)), min_size=50, max_size=200))
-def test_no_setpoint_ever_leaves_the_limits(script: list[tuple[dict[str, object], float]]
-                                           ) -> None:
+def test_no_setpoint_ever_leaves_the_limits(script: list[tuple[dict[str, object], float]]) -> None:
     cfg = DaemonConfig()
     h = Harness.make(SimConfig(seed=3, el_start_deg=1.0, az_start_deg=448.5), config=cfg)
     h.run(0.3)

@@ -17,7 +17,18 @@ from protocol import ProtocolError
 
 from ..errors import BaldwinError
 
-SUBCOMMANDS = ("decode", "dump", "record", "replay", "table", "pointing", "sim", "protocol")
+SUBCOMMANDS = (
+    "daemon",
+    "ctl",
+    "decode",
+    "dump",
+    "record",
+    "replay",
+    "table",
+    "pointing",
+    "sim",
+    "protocol",
+)
 """Modules of drivers.cli, one per subcommand (module ``protocol_cmd`` for ``protocol``)."""
 
 

@@ -49,6 +49,8 @@ class AxisTrack:
     command_angle: float | None = None
     command_velocity: float = 0.0
     clamped: bool = False
+    gap: int = 0
+    """Samples lost just before the last one (from the counter)."""
 
     def __post_init__(self) -> None:
         self.reader = EncoderReader(self.reading_config)
@@ -60,6 +62,7 @@ class AxisTrack:
         """Read one sample; True if it gave a valid reading."""
         event = self.counters.update(self.eiu, sample.counter)
         self.lost_total += event.lost
+        self.gap = event.lost
         reading = self.reader.read(sample)
         if not reading.valid:
             self.invalid_run += 1

@@ -46,6 +46,8 @@ Angles in deg (encoder frame for limits and zero points), rates in Hz::
     [safety]
     invalid_in_a_row = 5
     heartbeat_timeout_s = 0.3
+    stale_margin_s = 0.02      # a silent stream: 3 sample periods + this, on the wall clock
+                               # (a counter gap of 3 samples is a fault at once)
     following_error_counts = 300      # allowed at rest
     following_error_per_deg_s = 600   # more per deg/s of commanded speed
 
@@ -109,6 +111,7 @@ class DaemonConfig:
     table_el: str = ""
     invalid_in_a_row: int = 5
     heartbeat_timeout_s: float = 0.3
+    stale_margin_s: float = 0.02
     following_error_counts: float = 300.0
     following_error_per_deg_s: float = 600.0
     min_lookahead_s: float = 2.0
@@ -140,7 +143,7 @@ class _Reader:
             node = float(node)
         if not isinstance(node, kind) or (kind is not bool and isinstance(node, bool)):
             raise ConfigError(f"{self.source}: {key}: expected {kind.__name__}, got {node!r}")
-        if kind is float and not math.isfinite(node):
+        if isinstance(node, float) and not math.isfinite(node):
             raise ConfigError(f"{self.source}: {key}: expected a finite number, got {node}")
         return node
 
@@ -155,8 +158,13 @@ KNOWN = {
     "zero": {"az", "el"},
     "limits": {"az", "el"},
     "tables": {"az", "el"},
-    "safety": {"invalid_in_a_row", "heartbeat_timeout_s", "following_error_counts",
-               "following_error_per_deg_s"},
+    "safety": {
+        "invalid_in_a_row",
+        "heartbeat_timeout_s",
+        "stale_margin_s",
+        "following_error_counts",
+        "following_error_per_deg_s",
+    },
     "track": {"min_lookahead_s", "capacity"},
     "stow": {"reset_model", "reset_manual", "reset_refraction"},
     "control": {"socket", "tcp_port", "state_file"},
@@ -171,21 +179,26 @@ def parse_config(text: str, source: str = "<string>") -> DaemonConfig:
         raise ConfigError(f"{source}: not TOML: {err}") from err
     for section, value in doc.items():
         if section not in KNOWN:
-            raise ConfigError(f"{source}: unknown section [{section}]; expected one of "
-                              f"{', '.join(sorted(KNOWN))}")
+            raise ConfigError(
+                f"{source}: unknown section [{section}]; expected one of {', '.join(sorted(KNOWN))}"
+            )
         if not isinstance(value, dict):
             raise ConfigError(f"{source}: {section}: expected a table")
         for key in value:
             if key not in KNOWN[section]:
-                raise ConfigError(f"{source}: unknown key {section}.{key}; expected one of "
-                                  f"{', '.join(sorted(KNOWN[section]))}")
+                raise ConfigError(
+                    f"{source}: unknown key {section}.{key}; expected one of "
+                    f"{', '.join(sorted(KNOWN[section]))}"
+                )
             if section == "limits":
                 if not isinstance(value[key], dict):
                     raise ConfigError(f"{source}: limits.{key}: expected a table")
                 for sub in value[key]:
                     if sub not in LIMIT_KEYS:
-                        raise ConfigError(f"{source}: unknown key limits.{key}.{sub}; expected "
-                                          f"one of {', '.join(sorted(LIMIT_KEYS))}")
+                        raise ConfigError(
+                            f"{source}: unknown key limits.{key}.{sub}; expected "
+                            f"one of {', '.join(sorted(LIMIT_KEYS))}"
+                        )
     r = _Reader(doc, source)
     d = DaemonConfig()
     transport = r.get("link.transport", str, d.transport)
@@ -193,7 +206,7 @@ def parse_config(text: str, source: str = "<string>") -> DaemonConfig:
         r.fail("link.transport", f"expected 'can' or 'serial', got {transport!r}")
     url = r.get("link.url", str, d.url)
     if transport == "serial" and not url:
-        r.fail("link.url", "a serial link needs the port, e.g. url = \"/dev/ttyUSB0\"")
+        r.fail("link.url", 'a serial link needs the port, e.g. url = "/dev/ttyUSB0"')
     nodes = {}
     for name in ("pc", "eiu_az", "eiu_el", "acu_az", "acu_el"):
         value = r.get(f"nodes.{name}", int, getattr(d, name))
@@ -207,8 +220,9 @@ def parse_config(text: str, source: str = "<string>") -> DaemonConfig:
         r.fail("rates.sample_hz", f"expected 100..4000 (ICD 3.1), got {sample}")
     setpoint = r.get("rates.setpoint_hz", float, d.setpoint_hz)
     if not 10 <= setpoint <= sample:
-        r.fail("rates.setpoint_hz", f"expected 10..{sample:g} (up to the sample rate), "
-               f"got {setpoint}")
+        r.fail(
+            "rates.setpoint_hz", f"expected 10..{sample:g} (up to the sample rate), got {setpoint}"
+        )
     status = r.get("rates.status_hz", float, d.status_hz)
     if not 0.1 <= status <= 100:
         r.fail("rates.status_hz", f"expected 0.1..100, got {status}")
@@ -217,8 +231,11 @@ def parse_config(text: str, source: str = "<string>") -> DaemonConfig:
         values = {k: r.get(f"limits.{axis}.{k}", float, getattr(default, k)) for k in LIMIT_KEYS}
         lim = AxisLimits(**values)
         if not lim.acu_min <= lim.min < lim.max <= lim.acu_max:
-            r.fail(f"limits.{axis}", f"the command limits {lim.min}..{lim.max} must lie inside "
-                   f"the ACU's soft limits {lim.acu_min}..{lim.acu_max}")
+            r.fail(
+                f"limits.{axis}",
+                f"the command limits {lim.min}..{lim.max} must lie inside "
+                f"the ACU's soft limits {lim.acu_min}..{lim.acu_max}",
+            )
         if lim.max_rate <= 0:
             r.fail(f"limits.{axis}.max_rate", f"expected > 0 deg/s, got {lim.max_rate}")
         limits[axis] = lim
@@ -232,6 +249,9 @@ def parse_config(text: str, source: str = "<string>") -> DaemonConfig:
     hb = r.get("safety.heartbeat_timeout_s", float, d.heartbeat_timeout_s)
     if not 0.1 <= hb <= 10:
         r.fail("safety.heartbeat_timeout_s", f"expected 0.1..10 s, got {hb}")
+    margin = r.get("safety.stale_margin_s", float, d.stale_margin_s)
+    if not 0 <= margin <= 1:
+        r.fail("safety.stale_margin_s", f"expected 0..1 s, got {margin}")
     capacity = r.get("track.capacity", int, d.track_capacity)
     if not 10 <= capacity <= 1_000_000:
         r.fail("track.capacity", f"expected 10..1000000 points, got {capacity}")
@@ -262,6 +282,7 @@ def parse_config(text: str, source: str = "<string>") -> DaemonConfig:
         table_el=r.get("tables.el", str, d.table_el),
         invalid_in_a_row=invalid,
         heartbeat_timeout_s=hb,
+        stale_margin_s=margin,
         following_error_counts=fe,
         following_error_per_deg_s=fe_rate,
         min_lookahead_s=lookahead,

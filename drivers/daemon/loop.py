@@ -35,7 +35,7 @@ from protocol import (
     StatusFlags,
 )
 
-from ..errors import BaldwinError, PointingError
+from ..errors import BaldwinError
 from ..pointing import CorrectionState, PointingModel, Refraction
 from ..reading import COUNTS_PER_DEG, ReadingConfig
 from ..table import Table, load_table, zero_table
@@ -75,20 +75,37 @@ def _choice(req: dict[str, Any], key: str, allowed: tuple[str, ...]) -> str:
 
 
 class PointingLoop:
-    def __init__(self, config: DaemonConfig, tables: dict[str, Table] | None = None,
-                 corrections: CorrectionState | None = None) -> None:
+    def __init__(
+        self,
+        config: DaemonConfig,
+        tables: dict[str, Table] | None = None,
+        corrections: CorrectionState | None = None,
+    ) -> None:
         self.config = config
-        rc = ReadingConfig(sample_rate_hz=config.sample_hz,
-                           max_rate_deg_s=2 * max(config.limits_az.max_rate,
-                                                  config.limits_el.max_rate))
+        rc = ReadingConfig(
+            sample_rate_hz=config.sample_hz,
+            max_rate_deg_s=2 * max(config.limits_az.max_rate, config.limits_el.max_rate),
+        )
         tables = tables or {}
         self.axes = {
-            "az": AxisTrack("az", config.eiu_az, config.acu_az, config.zero_az,
-                            config.limits_az, tables.get("az") or zero_table("az", config.eiu_az),
-                            rc),
-            "el": AxisTrack("el", config.eiu_el, config.acu_el, config.zero_el,
-                            config.limits_el, tables.get("el") or zero_table("el", config.eiu_el),
-                            rc),
+            "az": AxisTrack(
+                "az",
+                config.eiu_az,
+                config.acu_az,
+                config.zero_az,
+                config.limits_az,
+                tables.get("az") or zero_table("az", config.eiu_az),
+                rc,
+            ),
+            "el": AxisTrack(
+                "el",
+                config.eiu_el,
+                config.acu_el,
+                config.zero_el,
+                config.limits_el,
+                tables.get("el") or zero_table("el", config.eiu_el),
+                rc,
+            ),
         }
         self.corrections = corrections or CorrectionState()
         self.mode = "stop"
@@ -115,10 +132,20 @@ class PointingLoop:
             axis = self._by_eiu.get(message.node)
             if axis is not None:
                 axis.take_sample(t, message)
+                if axis.gap >= 3 and axis.last_valid_t is not None:
+                    return self._raise(
+                        t,
+                        f"stale encoder stream from EIU-{axis.name.upper()} "
+                        f"(0x{axis.eiu:02X}): {axis.gap} samples lost "
+                        f"(counter {message.counter})",
+                    )
                 if axis.invalid_run >= self.config.invalid_in_a_row:
-                    return self._raise(t, f"{axis.invalid_run} invalid samples in a row from "
-                                       f"EIU-{axis.name.upper()} (0x{axis.eiu:02X}): "
-                                       f"{axis.reader.read(message).reason.code}")
+                    return self._raise(
+                        t,
+                        f"{axis.invalid_run} invalid samples in a row from "
+                        f"EIU-{axis.name.upper()} (0x{axis.eiu:02X}): "
+                        f"{axis.reader.read(message).reason.code}",
+                    )
         elif isinstance(message, AxisStatus):
             axis = self._by_acu.get(message.node)
             if axis is not None:
@@ -141,15 +168,21 @@ class PointingLoop:
         if s.flags & StatusFlags.SETPOINT_TIMEOUT and self.mode != "stop":
             return self._raise(t, f"{name} reports a setpoint timeout")
         if s.state is AxisState.POSITION and self.mode in ("goto", "track"):
-            bound = (self.config.following_error_counts
-                     + self.config.following_error_per_deg_s * abs(axis.command_velocity))
+            bound = (
+                self.config.following_error_counts
+                + self.config.following_error_per_deg_s * abs(axis.command_velocity)
+            )
             if abs(s.following_error) > bound:
-                return self._raise(t, f"{name} following error {s.following_error} counts "
-                                   f"beyond {bound:.0f}")
+                return self._raise(
+                    t, f"{name} following error {s.following_error} counts beyond {bound:.0f}"
+                )
         if axis.wrap_disagrees():
-            return self._raise(t, f"azimuth wrap state: the kept turn count says "
-                               f"{axis.angle:.3f} deg but the ACU's CW-half flag says "
-                               f"{'CW' if s.flags & StatusFlags.CW_HALF else 'CCW'}")
+            return self._raise(
+                t,
+                f"azimuth wrap state: the kept turn count says "
+                f"{axis.angle:.3f} deg but the ACU's CW-half flag says "
+                f"{'CW' if s.flags & StatusFlags.CW_HALF else 'CCW'}",
+            )
         return []
 
     # -- faults --------------------------------------------------------------------------
@@ -163,25 +196,40 @@ class PointingLoop:
 
     def _watch(self, t: float) -> list[DriveSetpoint]:
         cfg = self.config
-        stale = 3.0 / cfg.sample_hz
+        # silence (no frames at all) is judged on the wall clock, with a margin for
+        # the OS's scheduling; gaps within a stream are judged exactly, on the counter
+        stale = 3.0 / cfg.sample_hz + cfg.stale_margin_s
         for axis in self.axes.values():
             if axis.last_valid_t is not None and t - axis.last_valid_t > stale + 1e-9:
-                return self._raise(t, f"stale encoder stream from EIU-{axis.name.upper()} "
-                                   f"(0x{axis.eiu:02X}): no valid sample for "
-                                   f"{(t - axis.last_valid_t) * 1000:.1f} ms")
-            if (axis.command_angle is not None and axis.angle is not None
-                    and self.mode in ("goto", "track")):
+                return self._raise(
+                    t,
+                    f"stale encoder stream from EIU-{axis.name.upper()} "
+                    f"(0x{axis.eiu:02X}): no valid sample for "
+                    f"{(t - axis.last_valid_t) * 1000:.1f} ms",
+                )
+            if (
+                axis.command_angle is not None
+                and axis.angle is not None
+                and self.mode in ("goto", "track")
+            ):
                 # our own check, independent of what the ACU reports: where the axis is
                 # against where we told it to be
                 lag = (axis.command_angle - axis.angle) * COUNTS_PER_DEG
-                bound = (cfg.following_error_counts
-                         + cfg.following_error_per_deg_s * abs(axis.command_velocity))
+                bound = cfg.following_error_counts + cfg.following_error_per_deg_s * abs(
+                    axis.command_velocity
+                )
                 if abs(lag) > bound:
-                    return self._raise(t, f"{axis.name} following error {lag:.0f} counts "
-                                       f"(command minus encoder) beyond {bound:.0f}")
+                    return self._raise(
+                        t,
+                        f"{axis.name} following error {lag:.0f} counts "
+                        f"(command minus encoder) beyond {bound:.0f}",
+                    )
             if axis.heartbeat_t is not None and t - axis.heartbeat_t > cfg.heartbeat_timeout_s:
-                return self._raise(t, f"ACU-{axis.name.upper()} (0x{axis.acu:02X}) heartbeat "
-                                   f"lost for {(t - axis.heartbeat_t) * 1000:.0f} ms")
+                return self._raise(
+                    t,
+                    f"ACU-{axis.name.upper()} (0x{axis.acu:02X}) heartbeat "
+                    f"lost for {(t - axis.heartbeat_t) * 1000:.0f} ms",
+                )
         return []
 
     # -- output --------------------------------------------------------------------------
@@ -231,8 +279,9 @@ class PointingLoop:
                         edge = axis.limits.max if velocity > 0 else axis.limits.min
                         room = abs(edge - axis.angle)
                         if room < velocity**2 / (2 * PROFILE_ACCEL) + 0.05:
-                            return self._raise(t, f"scan on {name} reached its limit "
-                                               f"{edge} deg: stopped")
+                            return self._raise(
+                                t, f"scan on {name} reached its limit {edge} deg: stopped"
+                            )
                     else:
                         angle, velocity = self._profile(axis, (self.scan["hold"][name], 0.0))
                         mode = DriveMode.POSITION
@@ -265,8 +314,9 @@ class PointingLoop:
         g, gv = goal
         vmax = axis.limits.max_rate * RATE_MARGIN
         error = g - p
-        approach = math.copysign(min(abs(error) / dt, math.sqrt(2 * PROFILE_ACCEL * abs(error))),
-                                 error)
+        approach = math.copysign(
+            min(abs(error) / dt, math.sqrt(2 * PROFILE_ACCEL * abs(error))), error
+        )
         v_want = max(-vmax, min(vmax, gv + approach))
         dv = max(-PROFILE_ACCEL * dt, min(PROFILE_ACCEL * dt, v_want - v))
         v_new = v + dv
@@ -285,8 +335,9 @@ class PointingLoop:
             name = req.get("cmd")
             handler = getattr(self, f"_cmd_{name}", None) if isinstance(name, str) else None
             if handler is None:
-                raise CommandError(f"unknown command {name!r}; expected one of "
-                                   f"{', '.join(sorted(COMMANDS))}")
+                raise CommandError(
+                    f"unknown command {name!r}; expected one of {', '.join(sorted(COMMANDS))}"
+                )
             result = handler(req)
             return {"ok": True, **(result or {})}
         except (BaldwinError, ValueError) as err:
@@ -296,15 +347,19 @@ class PointingLoop:
         if self.fault is not None:
             raise CommandError(f"a fault is latched ({self.fault.reason}); send reset first")
         if not self._ready():
-            raise CommandError("no encoder position yet (waiting for valid samples and, for "
-                               "azimuth, the ACU's CW-half flag)")
+            raise CommandError(
+                "no encoder position yet (waiting for valid samples and, for "
+                "azimuth, the ACU's CW-half flag)"
+            )
 
     def _check_encoder(self, az: float, el: float, what: str) -> None:
         for name, angle in (("az", az), ("el", el)):
             lim = self.axes[name].limits
             if not lim.min <= angle <= lim.max:
-                raise CommandError(f"{what}: {name} would be {angle:.4f} deg in the encoder "
-                                   f"frame, outside the limits {lim.min}..{lim.max}")
+                raise CommandError(
+                    f"{what}: {name} would be {angle:.4f} deg in the encoder "
+                    f"frame, outside the limits {lim.min}..{lim.max}"
+                )
 
     def _cmd_goto(self, req: dict[str, Any]) -> dict[str, Any]:
         az, el = _number(req, "az"), _number(req, "el")
@@ -320,8 +375,11 @@ class PointingLoop:
         self._need_motion()
         trial = ProgramTrack(self.track.capacity)
         if mode == "append":
-            trial.t, trial.az, trial.el = list(self.track.t), list(self.track.az), list(
-                self.track.el)
+            trial.t, trial.az, trial.el = (
+                list(self.track.t),
+                list(self.track.az),
+                list(self.track.el),
+            )
         trial.load(req.get("points"), mode)
         for i in range(len(trial)):
             c = self.corrections.setpoint(trial.az[i], trial.el[i])
@@ -337,8 +395,9 @@ class PointingLoop:
         rate = _number(req, "rate")
         self._need_motion()
         if not 0 < abs(rate) <= self.axes[axis].limits.max_rate:
-            raise CommandError(f"scan rate {rate} deg/s: expected 0 < |rate| <= "
-                               f"{self.axes[axis].limits.max_rate}")
+            raise CommandError(
+                f"scan rate {rate} deg/s: expected 0 < |rate| <= {self.axes[axis].limits.max_rate}"
+            )
         hold = {n: a.angle for n, a in self.axes.items()}
         self._start_motion()
         self.mode, self.scan = "scan", {"axis": axis, "rate": rate, "hold": hold}
@@ -357,9 +416,9 @@ class PointingLoop:
         if self.fault is not None:
             raise CommandError(f"a fault is latched ({self.fault.reason}); send reset first")
         cfg = self.config
-        self.corrections = self.corrections.stow_reset(cfg.stow_reset_model,
-                                                       cfg.stow_reset_manual,
-                                                       cfg.stow_reset_refraction)
+        self.corrections = self.corrections.stow_reset(
+            cfg.stow_reset_model, cfg.stow_reset_manual, cfg.stow_reset_refraction
+        )
         self.changed = True
         self.mode = "stow"
         return {}
@@ -421,8 +480,10 @@ class PointingLoop:
         table = load_table(path)
         expected = self.axes[axis].eiu
         if table.meta.node != expected:
-            raise CommandError(f"{path}: the table is for node 0x{table.meta.node:02X}, the "
-                               f"{axis} EIU is 0x{expected:02X}")
+            raise CommandError(
+                f"{path}: the table is for node 0x{table.meta.node:02X}, the "
+                f"{axis} EIU is 0x{expected:02X}"
+            )
         if self.mode not in ("stop", "stow"):
             raise CommandError("load_table only while stopped: the readings would jump")
         self.axes[axis].table = table
@@ -458,22 +519,42 @@ class PointingLoop:
                 "following_error_counts": s.following_error if s else None,
                 "lost_samples": a.lost_total,
                 "invalid_samples": a.invalid_total,
-                "table": {"method": a.table.meta.method, "source": a.table.source,
-                          "residual_counts_rms": a.table.meta.residual_counts_rms},
+                "table": {
+                    "method": a.table.meta.method,
+                    "source": a.table.source,
+                    "residual_counts_rms": a.table.meta.residual_counts_rms,
+                },
             }
         return {
             "t": self.now,
             "mode": self.mode,
-            "fault": None if self.fault is None else {"reason": self.fault.reason,
-                                                      "t": self.fault.t},
+            "fault": None
+            if self.fault is None
+            else {"reason": self.fault.reason, "t": self.fault.t},
             "axes": axes,
             "corrections": contributions,
-            "track": {"points": len(self.track), "free": self.track.free,
-                      "lead_time_s": self.track.lead_time(self.now),
-                      "underrun": self.underrun if self.mode == "track" else False},
+            "track": {
+                "points": len(self.track),
+                "free": self.track.free,
+                "lead_time_s": self.track.lead_time(self.now),
+                "underrun": self.underrun if self.mode == "track" else False,
+            },
             "protocol_errors": self.protocol_errors,
         }
 
 
-COMMANDS = ("goto", "track", "scan", "stop", "stow", "reset", "pointing_model", "meteo",
-            "pointing_correction", "offset", "load_table", "status", "subscribe")
+COMMANDS = (
+    "goto",
+    "track",
+    "scan",
+    "stop",
+    "stow",
+    "reset",
+    "pointing_model",
+    "meteo",
+    "pointing_correction",
+    "offset",
+    "load_table",
+    "status",
+    "subscribe",
+)

@@ -47,19 +47,23 @@ class ProgramTrack:
         out = []
         last = after
         for i, p in enumerate(points):
-            if (not isinstance(p, list | tuple) or len(p) != 3
-                    or not all(isinstance(v, int | float) and not isinstance(v, bool)
-                               for v in p)):
+            if (
+                not isinstance(p, list | tuple)
+                or len(p) != 3
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in p)
+            ):
                 raise PointingError(f"track: point {i}: expected [t, az, el] numbers, got {p!r}")
             t, az, el = (float(v) for v in p)
             if not all(math.isfinite(v) for v in (t, az, el)):
                 raise PointingError(f"track: point {i}: not finite: {p!r}")
             if last is not None and t <= last:
-                raise PointingError(f"track: point {i}: time {t} is not after {last}: times "
-                                    "must increase strictly")
+                raise PointingError(
+                    f"track: point {i}: time {t} is not after {last}: times must increase strictly"
+                )
             if not -90.0 <= az <= 450.0 or not 0.0 <= el <= 90.0:
-                raise PointingError(f"track: point {i}: az {az} el {el} outside -90..450, "
-                                    "0..90 deg")
+                raise PointingError(
+                    f"track: point {i}: az {az} el {el} outside -90..450, 0..90 deg"
+                )
             out.append((t, az, el))
             last = t
         return out
@@ -72,8 +76,10 @@ class ProgramTrack:
         good = self.validate(points, after)
         keep = len(self.t) if mode == "append" else 0
         if keep + len(good) > self.capacity:
-            raise PointingError(f"track: {len(good)} points do not fit: {self.capacity - keep} "
-                                f"free of {self.capacity}")
+            raise PointingError(
+                f"track: {len(good)} points do not fit: {self.capacity - keep} "
+                f"free of {self.capacity}"
+            )
         if mode == "new":
             self.t, self.az, self.el = [], [], []
         for t, az, el in good:
@@ -111,8 +117,16 @@ class ProgramTrack:
         m0, m1 = self._tangent(ys, i) * h, self._tangent(ys, i + 1) * h
         y0, y1 = ys[i], ys[i + 1]
         u2, u3 = u * u, u * u * u
-        y = (2 * u3 - 3 * u2 + 1) * y0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * y1 + (
-            u3 - u2) * m1
-        dy = ((6 * u2 - 6 * u) * y0 + (3 * u2 - 4 * u + 1) * m0 + (-6 * u2 + 6 * u) * y1
-              + (3 * u2 - 2 * u) * m1) / h
+        y = (
+            (2 * u3 - 3 * u2 + 1) * y0
+            + (u3 - 2 * u2 + u) * m0
+            + (-2 * u3 + 3 * u2) * y1
+            + (u3 - u2) * m1
+        )
+        dy = (
+            (6 * u2 - 6 * u) * y0
+            + (3 * u2 - 4 * u + 1) * m0
+            + (-6 * u2 + 6 * u) * y1
+            + (3 * u2 - 2 * u) * m1
+        ) / h
         return y, dy

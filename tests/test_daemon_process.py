@@ -1,0 +1,160 @@
+"""The daemon in its own process, the simulator in another: serial pty and the
+remote hub; the control socket; kill -9 and restart."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from drivers.daemon.server import request
+from drivers.reading import COUNTS_PER_DEG
+
+
+def start(*args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "drivers.cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def start_sim(transport: str) -> tuple[subprocess.Popen[str], str]:
+    sim = start("sim", "--transport", transport, "--duration", "60")
+    assert sim.stdout is not None
+    line = sim.stdout.readline()
+    assert line.startswith("simulator ready"), line
+    if transport == "serial":
+        return sim, line.split("serial port ")[1].split(" ")[0]
+    return sim, line.split("remote hub ")[1].split(" ")[0]
+
+
+def write_config(tmp: Path, link: str) -> Path:
+    cfg = tmp / "baldwin.toml"
+    cfg.write_text(f"""
+{link}
+[control]
+socket = "{tmp / "ctl.sock"}"
+state_file = "{tmp / "state" / "state.json"}"
+""")
+    return cfg
+
+
+def wait_ready(sock: Path, timeout: float = 15.0) -> dict[str, object]:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if sock.exists():
+            try:
+                status = request(str(sock), {"cmd": "status"})["status"]
+                axes = status["axes"]  # type: ignore[index]
+                if axes["az"]["encoder_deg"] is not None and axes["el"]["encoder_deg"] is not None:
+                    return status  # type: ignore[return-value]
+            except OSError:
+                pass
+        time.sleep(0.1)
+    raise AssertionError("the daemon did not get a position")
+
+
+def stop_all(*procs: subprocess.Popen[str]) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs:
+        try:
+            p.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.communicate()
+
+
+@pytest.mark.parametrize("transport", ["serial", "remote"])
+def test_goto_across_processes(tmp_path: Path, transport: str) -> None:
+    sim, where = start_sim(transport)
+    link = (
+        f'[link]\ntransport = "serial"\nurl = "{where}"'
+        if transport == "serial"
+        else f'[link]\ntransport = "can"\ninterface = "remote"\nchannel = "{where}"'
+    )
+    daemon = start("daemon", "--config", str(write_config(tmp_path, link)))
+    sock = tmp_path / "ctl.sock"
+    try:
+        wait_ready(sock)
+        assert oct(os.stat(sock).st_mode & 0o777) == "0o660"
+        response = request(str(sock), {"cmd": "goto", "az": 100.2, "el": 45.1})
+        assert response["ok"], response
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline:
+            axes = request(str(sock), {"cmd": "status"})["status"]["axes"]
+            err = [abs(axes["az"]["encoder_deg"] - 100.2), abs(axes["el"]["encoder_deg"] - 45.1)]
+            if max(err) * COUNTS_PER_DEG < 1.0:
+                break
+            time.sleep(0.2)
+        assert max(err) * COUNTS_PER_DEG < 1.0, err
+        status = request(str(sock), {"cmd": "status"})["status"]
+        assert status["fault"] is None
+        bad = request(str(sock), {"cmd": "goto", "az": 100.0})
+        assert bad == {"ok": False, "error": "missing field 'el'"}
+    finally:
+        stop_all(daemon, sim)
+
+
+def test_kill_9_and_restart_restores_the_corrections(tmp_path: Path) -> None:
+    sim, where = start_sim("serial")
+    cfg = write_config(tmp_path, f'[link]\ntransport = "serial"\nurl = "{where}"')
+    sock = tmp_path / "ctl.sock"
+    daemon = start("daemon", "--config", str(cfg))
+    try:
+        wait_ready(sock)
+        for req in (
+            {"cmd": "pointing_model", "mode": "new", "params": {"P1": 12.5, "P7": -3.25}},
+            {"cmd": "meteo", "mode": "new", "r0": 61.5, "b1": 4.5, "b2": 2.5},
+            {"cmd": "pointing_correction", "axis": "az", "mode": "absolute", "value": 0.0125},
+            {"cmd": "offset", "axis": "el", "mode": "absolute", "value": -0.003},
+        ):
+            assert request(str(sock), req)["ok"], req
+        before = request(str(sock), {"cmd": "status"})["status"]["corrections"]
+        daemon.send_signal(signal.SIGKILL)
+        daemon.communicate(timeout=10)
+        daemon = start("daemon", "--config", str(cfg))
+        after = wait_ready(sock)["corrections"]
+
+        def flat(c: dict[str, dict[str, float]]) -> dict[str, float]:
+            return {f"{k}.{a}": v for k, axes in c.items() for a, v in axes.items()}
+
+        assert flat(after["contributions_arcsec"]) == pytest.approx(  # type: ignore[index]
+            flat(before["contributions_arcsec"]), abs=1e-3
+        )
+        state = json.loads((tmp_path / "state" / "state.json").read_text())
+        assert state["model_arcsec"]["P1"] == 12.5 and state["offsets_deg"]["el"] == -0.003
+        # a corrupt state file: refused, drives stopped, a fault until reset
+        daemon.send_signal(signal.SIGKILL)
+        daemon.communicate(timeout=10)
+        (tmp_path / "state" / "state.json").write_text("{ not json")
+        daemon = start("daemon", "--config", str(cfg))
+        status = wait_ready(sock)
+        assert "state file" in status["fault"]["reason"]  # type: ignore[index]
+        assert not request(str(sock), {"cmd": "goto", "az": 100.0, "el": 45.0})["ok"]
+        assert request(str(sock), {"cmd": "reset"})["ok"]
+        assert request(str(sock), {"cmd": "goto", "az": 100.0, "el": 45.0})["ok"]
+    finally:
+        stop_all(daemon, sim)
+
+
+def test_config_errors_name_the_key(tmp_path: Path) -> None:
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[limits.az]\nmin = -89.0\nmax = 449.9\nacu_max = 449.5\n")
+    out = subprocess.run(
+        [sys.executable, "-m", "drivers.cli", "daemon", "--config", str(cfg)],
+        capture_output=True,
+        text=True,
+        timeout=20,
+    )
+    assert out.returncode == 2
+    assert "limits.az" in out.stderr and "soft limits" in out.stderr
