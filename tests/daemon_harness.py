@@ -47,7 +47,7 @@ class Harness:
                 try:
                     msg = decode_can(arbitration_id, data)
                 except ProtocolError as err:
-                    self.loop.on_error(self.sim.t, err)
+                    self._deliver(self.loop.on_error(self.sim.t, err, arbitration_id))
                     continue
                 self._deliver(self.loop.on_message(self.sim.t, msg))
             if self.sim.tick % every == 0:

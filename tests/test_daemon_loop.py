@@ -64,6 +64,10 @@ FAULTS = [
     ("jump", Fault("jump", 0x11, 1.0, 5.0, {"counts": 5000}), "invalid samples|following error"),
     ("signal", Fault("signal_loss", 0x11, 1.0, 5.0), "invalid samples in a row"),
     ("frozen-acu", Fault("ignore_setpoints", 0x21, 1.0, 5.0), "following error"),
+    ("drop", Fault("drop", 0x12, 1.0, 0.01), "samples lost"),
+    ("corrupt", Fault("corrupt", 0x11, 1.0, 0.02), "invalid samples in a row"),
+    ("delay", Fault("delay", 0x11, 1.0, 1.0, {"seconds": 0.05}), "stale encoder"),
+    ("coarse", Fault("coarse_fine", 0x12, 1.0, 1.0), "invalid samples|following error|lost"),
 ]
 
 
@@ -84,6 +88,10 @@ def test_each_fault_stops_both_axes_within_20_ms(name: str, fault: Fault, reason
         "drive": 0.02,
         "jump": 0.01,
         "signal": 0.01,
+        "drop": 0.01,
+        "corrupt": 0.01,
+        "delay": 0.035,
+        "coarse": 0.1,
         "frozen-acu": 1.5,
     }  # s; an ACU ignoring us shows when it diverges
     assert 1.0 <= f.t <= 1.0 + bounds[name], (name, f.t)
@@ -200,3 +208,20 @@ def test_no_setpoint_ever_leaves_the_limits(script: list[tuple[dict[str, object]
                 # the setpoint's counts back to the encoder frame (table: identity here)
                 angle = axis.zero + sp.position / COUNTS_PER_DEG
                 assert lim.min - 1e-6 <= angle <= lim.max + 1e-6, (node, angle)
+
+
+def test_reordered_samples_are_ignored_not_used_backwards() -> None:
+    h = started(faults=[Fault("reorder", 0x11, 1.0, 0.5)])
+    h.command(cmd="goto", az=100.2, el=45.0)
+    h.run(2.0)
+    az = h.loop.axes["az"]
+    assert az.out_of_order > 100 and h.loop.fault is None
+
+
+def test_a_frozen_encoder_is_caught_once_the_axis_is_told_to_move() -> None:
+    h = started(faults=[Fault("frozen", 0x11, 1.0, 5.0)])
+    h.run(1.0)
+    assert h.loop.fault is None  # frozen while still is not yet distinguishable
+    h.command(cmd="goto", az=100.5, el=45.0)
+    h.run(3.0)
+    assert h.loop.fault is not None and "following error" in h.loop.fault.reason

@@ -158,3 +158,66 @@ def test_config_errors_name_the_key(tmp_path: Path) -> None:
     )
     assert out.returncode == 2
     assert "limits.az" in out.stderr and "soft limits" in out.stderr
+
+
+def test_ctl_tcp_and_systemd_notification(tmp_path: Path) -> None:
+    import socket as socket_module
+
+    sim, where = start_sim("serial")
+    with socket_module.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    cfg = write_config(tmp_path, f'[link]\ntransport = "serial"\nurl = "{where}"')
+    cfg.write_text(cfg.read_text() + f"tcp_port = {port}\n")
+    notify_path = tmp_path / "notify"
+    notify = socket_module.socket(socket_module.AF_UNIX, socket_module.SOCK_DGRAM)
+    notify.bind(str(notify_path))
+    notify.settimeout(10)
+    env = {**os.environ, "NOTIFY_SOCKET": str(notify_path), "WATCHDOG_USEC": "400000"}
+    daemon = subprocess.Popen(
+        [sys.executable, "-m", "drivers.cli", "daemon", "--config", str(cfg)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    sock = tmp_path / "ctl.sock"
+    try:
+        messages = {notify.recv(100).decode() for _ in range(3)}
+        assert "READY=1" in messages and "WATCHDOG=1" in messages
+        wait_ready(sock)
+
+        def ctl(*args: str) -> subprocess.CompletedProcess[str]:
+            return subprocess.run(
+                [sys.executable, "-m", "drivers.cli", "ctl", "--socket", str(sock), *args],
+                capture_output=True,
+                text=True,
+                timeout=20,
+            )
+
+        assert ctl("offset", "az", "absolute", "0.001").returncode == 0
+        assert ctl("model", "P1=5", "P7=-2").returncode == 0
+        assert ctl("meteo", "60", "4.5", "2.5").returncode == 0
+        track = tmp_path / "track.csv"
+        now = time.time()
+        track.write_text(
+            "t,az,el\n" + "".join(f"{now + i},{100 + 0.01 * i},45\n" for i in range(30))
+        )
+        out = ctl("--json", "track", str(track))
+        assert json.loads(out.stdout)["points"] == 30
+        out = ctl("--json", "status")
+        status = json.loads(out.stdout)["status"]
+        assert status["mode"] == "track"
+        assert status["corrections"]["contributions_arcsec"]["model"]["az"] == pytest.approx(5.0)
+        lines = ctl("subscribe", "--count", "2").stdout.splitlines()
+        assert len(lines) == 2 and all(json.loads(x)["status"]["mode"] == "track" for x in lines)
+        bad = ctl("correction", "az", "absolute", "9")
+        assert bad.returncode == 1 and "outside -3..3 deg" in bad.stderr
+        assert ctl("stop").returncode == 0
+        with socket_module.create_connection(("127.0.0.1", port), timeout=5) as tcp:
+            tcp.sendall(b'{"cmd": "status"}\n')
+            reply = json.loads(tcp.makefile().readline())
+        assert reply["ok"] and reply["status"]["mode"] == "stop"
+    finally:
+        notify.close()
+        stop_all(daemon, sim)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from protocol import AxisStatus, CounterTracker, EncoderSample
+from protocol import AxisStatus, CounterTracker, CounterVerdict, EncoderSample
 
 from ..reading import COUNTS_PER_DEG, COUNTS_PER_TURN, EncoderReader, ReadingConfig
 from ..table import Table
@@ -50,6 +50,7 @@ class AxisTrack:
     command_velocity: float = 0.0
     clamped: bool = False
     gap: int = 0
+    out_of_order: int = 0
     """Samples lost just before the last one (from the counter)."""
 
     def __post_init__(self) -> None:
@@ -63,6 +64,9 @@ class AxisTrack:
         event = self.counters.update(self.eiu, sample.counter)
         self.lost_total += event.lost
         self.gap = event.lost
+        if event.verdict in (CounterVerdict.REPEAT, CounterVerdict.OUT_OF_ORDER):
+            self.out_of_order += 1
+            return False  # a repeated or late sample is never used: time only goes forward
         reading = self.reader.read(sample)
         if not reading.valid:
             self.invalid_run += 1

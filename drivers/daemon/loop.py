@@ -157,9 +157,25 @@ class PointingLoop:
                 axis.heartbeat_t = t
         return []
 
-    def on_error(self, t: float, error: ProtocolError) -> None:
-        """A frame that failed to decode: counted, never used."""
+    def on_error(
+        self, t: float, error: ProtocolError, arbitration_id: int | None = None
+    ) -> list[DriveSetpoint]:
+        """A frame that failed to decode: counted, never used. A CAN frame from an
+        EIU's identifier (a crc failure) counts as an invalid sample of that axis."""
         self.protocol_errors += 1
+        if arbitration_id is not None and (arbitration_id & ~0x7F) == 0x180:
+            axis = self._by_eiu.get(arbitration_id & 0x7F)
+            if axis is not None:
+                axis.invalid_run += 1
+                axis.invalid_total += 1
+                if axis.invalid_run >= self.config.invalid_in_a_row:
+                    return self._raise(
+                        t,
+                        f"{axis.invalid_run} invalid samples in a row from "
+                        f"EIU-{axis.name.upper()} (0x{axis.eiu:02X}): "
+                        f"{type(error).__name__}",
+                    )
+        return []
 
     def _check_status(self, t: float, axis: AxisTrack, s: AxisStatus) -> list[DriveSetpoint]:
         name = f"ACU-{axis.name.upper()} (0x{axis.acu:02X})"
@@ -328,7 +344,8 @@ class PointingLoop:
     # -- commands ------------------------------------------------------------------------
 
     def command(self, req: dict[str, Any]) -> dict[str, Any]:
-        """One request -> one response; a refused request changes nothing."""
+        """One request -> one response; a refused request changes nothing, and
+        nothing a client sends can raise out of here."""
         try:
             if not isinstance(req, dict):
                 raise CommandError(f"expected a JSON object, got {type(req).__name__}")
@@ -342,6 +359,8 @@ class PointingLoop:
             return {"ok": True, **(result or {})}
         except (BaldwinError, ValueError) as err:
             return {"ok": False, "error": str(err)}
+        except Exception as err:
+            return {"ok": False, "error": f"request refused: {type(err).__name__}: {err}"}
 
     def _need_motion(self) -> None:
         if self.fault is not None:

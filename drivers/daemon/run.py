@@ -131,10 +131,15 @@ class Daemon:
             except queue.Empty:
                 return
             with self.lock:
-                if frame.message is not None:
-                    out = self.loop.on_message(time.time(), frame.message)
-                else:
-                    self.loop.on_error(time.time(), frame.error or ProtocolError("?"))
+                try:
+                    if frame.message is not None:
+                        out = self.loop.on_message(time.time(), frame.message)
+                    else:
+                        out = self.loop.on_error(
+                            time.time(), frame.error or ProtocolError("?"), frame.arbitration_id
+                        )
+                except Exception as err:
+                    log.error("frame %s refused: %s", frame, err)
                     out = []
             self._send(out)
 

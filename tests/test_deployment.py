@@ -1,0 +1,57 @@
+"""Deployment files: the systemd unit verifies cleanly, the example config loads,
+every udev file says what it is for."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from drivers.daemon.config import load_config
+
+UDEV = Path(__file__).resolve().parent.parent / "udev"
+
+
+@pytest.mark.skipif(
+    shutil.which("systemd-analyze") is None,
+    reason="systemd-analyze is not installed on this machine",
+)
+def test_systemd_unit_verifies_without_a_warning(tmp_path: Path) -> None:
+    unit = (UDEV / "baldwin.service").read_text()
+    baldwin = Path(sys.executable).with_name("baldwin")
+    assert baldwin.exists(), "the console script is installed beside the interpreter"
+    unit = unit.replace("/usr/local/bin/baldwin", str(baldwin))
+    path = tmp_path / "baldwin.service"
+    path.write_text(unit)
+    out = subprocess.run(
+        ["systemd-analyze", "verify", str(path)], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0 and out.stdout.strip() == "" and out.stderr.strip() == "", (
+        out.stdout + out.stderr
+    )
+    for key in ("Type=notify", "WatchdogSec=", "NoNewPrivileges=yes", "ProtectSystem=strict"):
+        assert key in unit
+
+
+def test_example_config_loads() -> None:
+    config = load_config(UDEV / "baldwin.toml")
+    assert config.channel == "antcan0" and config.socket == "/run/baldwin/control.sock"
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "60-baldwin-can.rules",
+        "60-baldwin-serial.rules",
+        "80-antcan0.network",
+        "setup-vcan.sh",
+        "baldwin.service",
+        "baldwin.toml",
+    ],
+)
+def test_each_file_has_a_header_comment(name: str) -> None:
+    first = (UDEV / name).read_text().splitlines()[0]
+    assert first.startswith("#"), name
