@@ -38,8 +38,12 @@ def start_sim(transport: str) -> tuple[subprocess.Popen[str], str]:
 
 def write_config(tmp: Path, link: str) -> Path:
     cfg = tmp / "baldwin.toml"
+    # across processes on a shared CI machine the OS may hold a process back for
+    # tens of ms: a wider silence margin here (the bounds are tested in process)
     cfg.write_text(f"""
 {link}
+[safety]
+stale_margin_s = 0.2
 [control]
 socket = "{tmp / "ctl.sock"}"
 state_file = "{tmp / "state" / "state.json"}"
@@ -207,7 +211,7 @@ def test_ctl_tcp_and_systemd_notification(tmp_path: Path) -> None:
         assert json.loads(out.stdout)["points"] == 30
         out = ctl("--json", "status")
         status = json.loads(out.stdout)["status"]
-        assert status["mode"] == "track"
+        assert status["mode"] == "track", status["fault"]
         assert status["corrections"]["contributions_arcsec"]["model"]["az"] == pytest.approx(5.0)
         lines = ctl("subscribe", "--count", "2").stdout.splitlines()
         assert len(lines) == 2 and all(json.loads(x)["status"]["mode"] == "track" for x in lines)
