@@ -22,7 +22,7 @@ from protocol import (
     ProtocolError,
     StreamDecoder,
     decode_can,
-    encode_can,
+    encode_can_fast,
     encode_serial,
 )
 
@@ -114,7 +114,7 @@ class CanLink(Link):
     def send(self, message: Message) -> None:
         import can
 
-        arbitration_id, data = encode_can(message)
+        arbitration_id, data = encode_can_fast(message)
         self.bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
 
     def send_raw(self, msg: Any) -> None:

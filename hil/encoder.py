@@ -17,6 +17,8 @@ that difference without noise, the truth a calibration is measured against.
 
 from __future__ import annotations
 
+import math
+import random
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -92,6 +94,30 @@ class EncoderModel:
 
     def __post_init__(self) -> None:
         self._rng = np.random.default_rng(self.seed)
+        self._scalar_rng = random.Random(self.seed)
+        e = self.errors
+        self._harmonics = tuple((k, a, math.radians(ph)) for k, a, ph in e.harmonics)
+        self._phase = math.radians(e.phase_deg)
+
+    def words_scalar(self, p: float) -> tuple[int, int, int, bool]:
+        """:meth:`words` for one position, with math instead of numpy (the
+        simulator's hot path): (coarse Gray, sin, cos, saturated)."""
+        e = self.errors
+        theta = 2.0 * math.pi * (p % PERIOD) / PERIOD
+        track = 0.0
+        for k, amplitude, phase in self._harmonics:
+            track += amplitude * math.sin(k * theta + phase)
+        phi = 2.0 * math.pi * (p + track) / PERIOD
+        s = e.sin_amplitude * math.sin(phi) + e.sin_offset
+        c = e.cos_amplitude * math.cos(phi + self._phase) + e.cos_offset
+        if e.adc_noise > 0:
+            s += self._scalar_rng.gauss(0.0, e.adc_noise)
+            c += self._scalar_rng.gauss(0.0, e.adc_noise)
+        si, ci = round(s), round(c)
+        saturated = not (-32768 <= si <= 32767 and -32768 <= ci <= 32767)
+        coarse = math.floor((p + e.coarse_misalignment) / 64.0) % (1 << 14)
+        return (coarse ^ (coarse >> 1), max(-32768, min(32767, si)), max(-32768, min(32767, ci)),
+                saturated)
 
     def track_error(self, p: npt.ArrayLike) -> FloatArray:
         """Track-shape error at true position ``p`` (counts)."""

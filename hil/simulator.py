@@ -121,9 +121,7 @@ class Eiu:
         jump = faults.active("jump", self.node, t)
         if jump:
             p += jump.param("counts")
-        words = self.model.words(np.array([p]))
-        gray, sin, cos = int(words.coarse_gray[0]), int(words.sin[0]), int(words.cos[0])
-        fault = bool(words.saturated[0])
+        gray, sin, cos, fault = self.model.words_scalar(p)
         if faults.active("frozen", self.node, t) and self._last is not None:
             gray, sin, cos = self._last
         self._last = (gray, sin, cos)

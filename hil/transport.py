@@ -19,7 +19,7 @@ import threading
 import tty
 from typing import Any
 
-from protocol import ProtocolError, StreamDecoder, decode_can, encode_can, encode_serial
+from protocol import ProtocolError, StreamDecoder, decode_can, encode_can_fast, encode_serial
 
 from .simulator import Outgoing, Simulator
 
@@ -42,7 +42,7 @@ class CanTransport:
         import can
 
         for item in items:
-            arbitration_id, data = encode_can(item.message)
+            arbitration_id, data = encode_can_fast(item.message)
             if item.corrupt and len(data) == 8:
                 data = _flip(data, item.seq)
             self.bus.send(

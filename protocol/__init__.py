@@ -16,7 +16,7 @@ from .errors import (
     UnknownType,
     WrongLength,
 )
-from .fastpath import decode_can, decode_payload
+from .fastpath import decode_can, decode_payload, encode_can_fast
 from .messages import (
     AxisState,
     AxisStatus,
@@ -63,6 +63,7 @@ __all__ = [
     "decode_payload",
     "decode_payload_construct",
     "encode_can",
+    "encode_can_fast",
     "encode_payload",
     "encode_serial",
     "split_can_id",

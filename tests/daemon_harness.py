@@ -10,7 +10,7 @@ from drivers.daemon.config import DaemonConfig
 from drivers.daemon.loop import PointingLoop
 from hil.faults import Fault
 from hil.simulator import SimConfig, Simulator
-from protocol import DriveSetpoint, ProtocolError, decode_can, encode_can
+from protocol import DriveSetpoint, ProtocolError, decode_can, encode_can_fast
 
 
 @dataclass
@@ -34,14 +34,14 @@ class Harness:
     def _deliver(self, setpoints: list[DriveSetpoint]) -> None:
         for sp in setpoints:
             self.sent.append((self.sim.t, sp))
-            arbitration_id, data = encode_can(sp)
+            arbitration_id, data = encode_can_fast(sp)
             self.sim.receive(decode_can(arbitration_id, data))
 
     def run(self, seconds: float) -> None:
         every = round(self.sim.config.sample_rate_hz / self.loop.config.setpoint_hz)
         for _ in range(round(seconds * self.sim.config.sample_rate_hz)):
             for item in self.sim.step():
-                arbitration_id, data = encode_can(item.message)
+                arbitration_id, data = encode_can_fast(item.message)
                 if item.corrupt and len(data) == 8:
                     data = bytes([data[0] ^ 0x5A]) + data[1:]
                 try:

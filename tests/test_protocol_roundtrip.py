@@ -80,3 +80,19 @@ def test_serial_counter_is_16_bits() -> None:
     assert decode_payload(encode_payload(msg)).counter == 0xFFFF
     with pytest.raises(FieldOutOfRange, match="counter"):
         encode_payload(Heartbeat(0x11, NmtState.OPERATIONAL, 0x10000))
+
+
+@given(can_messages())
+def test_fast_encoder_gives_the_construct_bytes(message: Message) -> None:
+    from protocol import encode_can_fast
+
+    assert encode_can_fast(message) == encode_can(message)
+
+
+def test_fast_encoder_refuses_what_construct_refuses() -> None:
+    from protocol import encode_can_fast
+
+    for bad in (EncoderSample(0x11, 256, 0, 0, 0), DriveSetpoint(0x21, 0, 1 << 23, 0,
+                                                                 DriveMode.STOP)):
+        with pytest.raises(FieldOutOfRange):
+            encode_can_fast(bad)
