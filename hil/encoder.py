@@ -116,8 +116,12 @@ class EncoderModel:
         si, ci = round(s), round(c)
         saturated = not (-32768 <= si <= 32767 and -32768 <= ci <= 32767)
         coarse = math.floor((p + e.coarse_misalignment) / 64.0) % (1 << 14)
-        return (coarse ^ (coarse >> 1), max(-32768, min(32767, si)), max(-32768, min(32767, ci)),
-                saturated)
+        return (
+            coarse ^ (coarse >> 1),
+            max(-32768, min(32767, si)),
+            max(-32768, min(32767, ci)),
+            saturated,
+        )
 
     def track_error(self, p: npt.ArrayLike) -> FloatArray:
         """Track-shape error at true position ``p`` (counts)."""

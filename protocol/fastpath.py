@@ -143,7 +143,6 @@ def decode_payload(payload: bytes) -> Message:
     return _body(kind, node, counter, payload[4:10], where)
 
 
-
 def encode_can_fast(msg: Message) -> tuple[int, bytes]:
     """:func:`protocol.canframe.encode_can` with struct, for the hot paths (the
     simulator, the daemon's setpoints); same bytes, same range errors (tested)."""
@@ -151,22 +150,33 @@ def encode_can_fast(msg: Message) -> tuple[int, bytes]:
     if t is EncoderSample:
         assert isinstance(msg, EncoderSample)
         node = msg.node
-        if (1 <= node <= 127 and 0 <= msg.counter <= 255 and 0 <= msg.coarse_gray <= 0x3FFF
-                and -32768 <= msg.sin <= 32767 and -32768 <= msg.cos <= 32767):
+        if (
+            1 <= node <= 127
+            and 0 <= msg.counter <= 255
+            and 0 <= msg.coarse_gray <= 0x3FFF
+            and -32768 <= msg.sin <= 32767
+            and -32768 <= msg.cos <= 32767
+        ):
             arbitration_id = 0x180 + node
             word = msg.coarse_gray | (0x8000 if msg.fault else 0)
             w1, w2 = msg.sin & 0xFFFF, msg.cos & 0xFFFF
-            crc = (CAN_K[arbitration_id] ^ CAN_W0[word] ^ CAN_W1[w1] ^ CAN_W2[w2]
-                   ^ CAN_B6[msg.counter])
+            crc = (
+                CAN_K[arbitration_id] ^ CAN_W0[word] ^ CAN_W1[w1] ^ CAN_W2[w2] ^ CAN_B6[msg.counter]
+            )
             return arbitration_id, _WORDS.pack(word, w1, w2, msg.counter, crc)
     elif t is DriveSetpoint:
         assert isinstance(msg, DriveSetpoint)
-        if (1 <= msg.node <= 127 and 0 <= msg.counter <= 255
-                and -(1 << 23) <= msg.position < (1 << 23) and -32768 <= msg.velocity <= 32767
-                and isinstance(msg.mode, DriveMode)):
+        if (
+            1 <= msg.node <= 127
+            and 0 <= msg.counter <= 255
+            and -(1 << 23) <= msg.position < (1 << 23)
+            and -32768 <= msg.velocity <= 32767
+            and isinstance(msg.mode, DriveMode)
+        ):
             arbitration_id = 0x200 + msg.node
             head = struct.pack("<i", msg.position)[:3] + struct.pack(
-                "<hBB", msg.velocity, int(msg.mode), msg.counter)
+                "<hBB", msg.velocity, int(msg.mode), msg.counter
+            )
             return arbitration_id, head + bytes([_crc_of(arbitration_id, head)])
     from .canframe import encode_can
 

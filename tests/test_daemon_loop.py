@@ -9,13 +9,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from drivers.bench.harness import Harness
 from drivers.daemon.config import DaemonConfig
 from drivers.reading import COUNTS_PER_DEG
 from hil.faults import Fault
 from hil.simulator import SimConfig
 from protocol import DriveMode
-
-from .daemon_harness import Harness
 
 
 def started(**kw: object) -> Harness:

@@ -92,7 +92,9 @@ def test_fast_encoder_gives_the_construct_bytes(message: Message) -> None:
 def test_fast_encoder_refuses_what_construct_refuses() -> None:
     from protocol import encode_can_fast
 
-    for bad in (EncoderSample(0x11, 256, 0, 0, 0), DriveSetpoint(0x21, 0, 1 << 23, 0,
-                                                                 DriveMode.STOP)):
+    for bad in (
+        EncoderSample(0x11, 256, 0, 0, 0),
+        DriveSetpoint(0x21, 0, 1 << 23, 0, DriveMode.STOP),
+    ):
         with pytest.raises(FieldOutOfRange):
             encode_can_fast(bad)

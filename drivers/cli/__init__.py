@@ -18,6 +18,7 @@ from protocol import ProtocolError
 from ..errors import BaldwinError
 
 SUBCOMMANDS = (
+    "bench",
     "daemon",
     "ctl",
     "decode",

@@ -8,6 +8,7 @@ cycle and WATCHDOG=1 only from cycles that ran, so a hung loop is restarted.
 
 from __future__ import annotations
 
+import collections
 import logging
 import queue
 import threading
@@ -80,6 +81,9 @@ class Daemon:
         )
         self.cycles = 0
         self.errors: list[BaseException] = []
+        self.latencies: collections.deque[float] = collections.deque(maxlen=100_000)
+        """Seconds from the newest frame's arrival to the setpoints that used it."""
+        self._newest_frame = 0.0
 
     # -- the control interface -------------------------------------------------------
 
@@ -94,7 +98,21 @@ class Daemon:
 
     def status(self) -> dict[str, Any]:
         with self.lock:
-            return self.loop.status()
+            status = self.loop.status()
+        lat = sorted(self.latencies)
+        status["daemon"] = {
+            "cycles": self.cycles,
+            "cpu_s": time.process_time(),
+            "latency_ms": None
+            if not lat
+            else {
+                "p50": 1000 * lat[len(lat) // 2],
+                "p99": 1000 * lat[int(len(lat) * 0.99)],
+                "max": 1000 * lat[-1],
+                "n": len(lat),
+            },
+        }
+        return status
 
     def _persist(self) -> None:
         try:
@@ -111,7 +129,7 @@ class Daemon:
         while not self.stop.is_set():
             try:
                 for frame in self.link.recv(0.05):
-                    self.frames.put(frame)
+                    self.frames.put((time.perf_counter(), frame))
             except Exception as err:
                 log.error("link %s: %s", self.link.name, err)
                 self.errors.append(err)
@@ -127,9 +145,10 @@ class Daemon:
     def _drain(self) -> None:
         while True:
             try:
-                frame = self.frames.get_nowait()
+                arrived, frame = self.frames.get_nowait()
             except queue.Empty:
                 return
+            self._newest_frame = arrived
             with self.lock:
                 try:
                     if frame.message is not None:
@@ -165,6 +184,8 @@ class Daemon:
                 with self.lock:
                     out = self.loop.tick(time.time())
                 self._send(out)
+                if self._newest_frame:
+                    self.latencies.append(time.perf_counter() - self._newest_frame)
                 self.cycles += 1
                 if self.cycles == 1:
                     notify("READY=1")

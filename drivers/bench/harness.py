@@ -10,7 +10,7 @@ from drivers.daemon.config import DaemonConfig
 from drivers.daemon.loop import PointingLoop
 from hil.faults import Fault
 from hil.simulator import SimConfig, Simulator
-from protocol import DriveSetpoint, ProtocolError, decode_can, encode_can_fast
+from protocol import DriveSetpoint, EncoderSample, ProtocolError, decode_can, encode_can_fast
 
 
 @dataclass
@@ -18,6 +18,10 @@ class Harness:
     sim: Simulator
     loop: PointingLoop
     sent: list[tuple[float, DriveSetpoint]] = field(default_factory=list)
+    capture: set[int] = field(default_factory=set)
+    """EIU nodes whose EncoderSamples are kept in ``captured`` (for calibration scans)."""
+    captured: list[tuple[float, EncoderSample]] = field(default_factory=list)
+    keep_sent: bool = True
 
     @classmethod
     def make(
@@ -33,7 +37,8 @@ class Harness:
 
     def _deliver(self, setpoints: list[DriveSetpoint]) -> None:
         for sp in setpoints:
-            self.sent.append((self.sim.t, sp))
+            if self.keep_sent:
+                self.sent.append((self.sim.t, sp))
             arbitration_id, data = encode_can_fast(sp)
             self.sim.receive(decode_can(arbitration_id, data))
 
@@ -49,6 +54,8 @@ class Harness:
                 except ProtocolError as err:
                     self._deliver(self.loop.on_error(self.sim.t, err, arbitration_id))
                     continue
+                if isinstance(msg, EncoderSample) and msg.node in self.capture:
+                    self.captured.append((self.sim.t, msg))
                 self._deliver(self.loop.on_message(self.sim.t, msg))
             if self.sim.tick % every == 0:
                 self._deliver(self.loop.tick(self.sim.t))

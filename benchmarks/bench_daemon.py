@@ -1,0 +1,193 @@
+"""The daemon's live figures.
+
+* per-sample cost in the loop (decode, check, correct through the table,
+  encoder frame, pointing readout), median and p99, in process;
+* frame-to-setpoint latency p50/p99/max (the newest EIU frame's arrival to
+  the setpoints computed from it) at 2 x 1 kHz: daemon and simulator in one
+  process on the virtual bus, and in two processes over a serial pty;
+* the daemon's CPU (share of one core) at 2 x 1 kHz, and whether it keeps up
+  (no sample lost, no fault) at 2, 4 and 4 kHz... for the run's duration.
+
+The peer for the cost is the scalar protocol decode alone (same frames).
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drivers.calibration.fit import FullMethod
+from drivers.daemon.config import DaemonConfig
+from drivers.daemon.loop import PointingLoop
+from drivers.daemon.server import request
+from drivers.pointing import CorrectionState, PointingModel, Refraction
+from hil.encoder import REALISTIC, EncoderModel
+from hil.scan import ScanSpec, generate_scan
+from protocol import AxisState, AxisStatus, Heartbeat, NmtState, StatusFlags, decode_can
+
+
+def per_sample_cost(n: int) -> dict[str, float]:
+    from drivers.calibration import scan_from_log
+    from drivers.recording import SampleLog
+    from protocol import decode_encoder_batch
+
+    scan = generate_scan(EncoderModel(REALISTIC, seed=1), ScanSpec(duration_s=n / 1000), 0x11)
+    batch = decode_encoder_batch(np.full(scan.t.size, scan.arbitration_id), scan.data)
+    table = FullMethod().fit([scan_from_log(SampleLog(scan.t, batch), 0x11, "b")], "az", 0x11).table
+    state = CorrectionState(
+        model=PointingModel((30, -20, 10, 5, -8, 0, 25, -6, 40)),
+        refraction=Refraction(60, 4.5, 2.5),
+    )
+    loop = PointingLoop(DaemonConfig(), {"az": table}, state)
+    loop.on_message(0.0, AxisStatus(0x21, 0, AxisState.IDLE, StatusFlags(0), 0, 0))
+    loop.on_message(0.0, Heartbeat(0x21, NmtState.OPERATIONAL))
+    rows = [bytes(r) for r in scan.data]
+    arbitration_id = scan.arbitration_id
+    costs = []
+    decode_only = []
+    perf = time.perf_counter_ns
+    el = 45.0
+    for i, data in enumerate(rows):
+        t0 = perf()
+        msg = decode_can(arbitration_id, data)
+        loop.on_message(i * 0.001, msg)
+        angle = loop.axes["az"].angle
+        if angle is not None:
+            state.readout(angle, el)
+        costs.append(perf() - t0)
+        t1 = perf()
+        decode_can(arbitration_id, data)
+        decode_only.append(perf() - t1)
+    costs.sort()
+    return {
+        "per_sample_median_us": statistics.median(costs) / 1000,
+        "per_sample_p99_us": costs[int(len(costs) * 0.99)] / 1000,
+        "decode_only_median_us": statistics.median(decode_only) / 1000,
+        "target_median_us": 30.0,
+    }
+
+
+def _config(tmp: Path, link: str, rate: int) -> Path:
+    cfg = tmp / "d.toml"
+    cfg.write_text(
+        f"{link}\n[rates]\nsample_hz = {rate}\n[safety]\nstale_margin_s = 0.2\n"
+        f'[control]\nsocket = "{tmp / "c.sock"}"\n'
+        f'state_file = "{tmp / "s.json"}"\n'
+    )
+    return cfg
+
+
+def cross_process(rate: int, seconds: float) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory() as tmp_s:
+        tmp = Path(tmp_s)
+        sim = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "drivers.cli",
+                "sim",
+                "--transport",
+                "serial",
+                "--rate",
+                str(rate),
+                "--duration",
+                str(seconds + 15),
+            ],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        assert sim.stdout is not None
+        port = sim.stdout.readline().split("serial port ")[1].split(" ")[0]
+        cfg = _config(tmp, f'[link]\ntransport = "serial"\nurl = "{port}"', rate)
+        daemon = subprocess.Popen(
+            [sys.executable, "-m", "drivers.cli", "daemon", "--config", str(cfg)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        sock = str(tmp / "c.sock")
+        try:
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline:
+                try:
+                    s = request(sock, {"cmd": "status"})["status"]
+                    if s["axes"]["az"]["encoder_deg"] is not None:
+                        break
+                except OSError:
+                    pass
+                time.sleep(0.2)
+            first = request(sock, {"cmd": "status"})["status"]
+            time.sleep(seconds)
+            last = request(sock, {"cmd": "status"})["status"]
+        finally:
+            daemon.terminate()
+            sim.terminate()
+            daemon.wait(10)
+            sim.wait(10)
+    lost = sum(
+        last["axes"][a]["lost_samples"] - first["axes"][a]["lost_samples"] for a in ("az", "el")
+    )
+    return {
+        "rate_hz": rate,
+        "seconds": seconds,
+        "lost_samples": lost,
+        "fault": last["fault"]["reason"] if last["fault"] else None,
+        "cpu_share_of_one_core": (last["daemon"]["cpu_s"] - first["daemon"]["cpu_s"]) / seconds,
+        "latency_ms": last["daemon"]["latency_ms"],
+    }
+
+
+def in_process(seconds: float) -> dict[str, Any]:
+    import can
+
+    from drivers.daemon.run import Daemon
+    from drivers.link import CanLink
+    from hil.runner import Runner
+    from hil.simulator import SimConfig, Simulator
+    from hil.transport import CanTransport
+
+    with tempfile.TemporaryDirectory() as tmp_s:
+        tmp = Path(tmp_s)
+        channel = f"bench-daemon-{os.getpid()}"
+        cfg = DaemonConfig(
+            channel=channel,
+            socket=str(tmp / "c.sock"),
+            state_file=str(tmp / "s.json"),
+            stale_margin_s=0.2,
+        )
+        daemon = Daemon(cfg, CanLink(can.Bus(interface="virtual", channel=channel)))
+        transport = CanTransport(can.Bus(interface="virtual", channel=channel))
+        runner = Runner(Simulator(SimConfig(seed=1)), transport, realtime=True)
+        sim_thread = threading.Thread(target=runner.run, args=(seconds + 2,), daemon=True)
+        sim_thread.start()
+        d_thread = threading.Thread(target=daemon.run, daemon=True)
+        d_thread.start()
+        time.sleep(seconds + 1)
+        status = daemon.status()
+        daemon.stop.set()
+        d_thread.join(5)
+        sim_thread.join(5)
+        transport.close()
+    return {
+        "seconds": seconds,
+        "latency_ms": status["daemon"]["latency_ms"],
+        "fault": status["fault"]["reason"] if status["fault"] else None,
+    }
+
+
+def run(quick: bool) -> dict[str, Any]:
+    seconds = 5.0 if quick else 60.0
+    figures: dict[str, Any] = per_sample_cost(5_000 if quick else 20_000)
+    figures["virtual_in_process_2x1kHz"] = in_process(min(seconds, 20.0))
+    for rate in (1000, 2000, 4000):
+        figures[f"serial_cross_process_2x{rate // 1000}kHz"] = cross_process(rate, seconds)
+    figures["targets"] = {"per_sample_median_us": 30.0, "cpu_share_at_2x1kHz": 0.25}
+    return figures

@@ -1,0 +1,38 @@
+"""The bench's PNG plots: pointing error against az and el, before and after."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..plots import pyplot
+from .mission import BenchResult
+
+
+def plot_pointing(result: BenchResult, path: Path) -> None:
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, key, label in ((axes[0], "az", "azimuth (deg)"), (axes[1], "el", "elevation (deg)")):
+        ax.semilogy(
+            [r[key] for r in result.before],
+            [r["error_arcsec"] for r in result.before],
+            "o",
+            label="no correction",
+        )
+        ax.semilogy(
+            [r[key] for r in result.after],
+            [r["error_arcsec"] for r in result.after],
+            "s",
+            label="tables + model + refraction",
+        )
+        ax.set_xlabel(label)
+        ax.grid(alpha=0.3, which="both")
+    axes[0].set_ylabel("true pointing error on the sky (arcsec)")
+    axes[0].legend(fontsize=8)
+    rep = result.report()
+    fig.suptitle(
+        f"seed {result.seed}: {rep['pointing_rms_arcsec_before']:.1f} -> "
+        f"{rep['pointing_rms_arcsec_after']:.2f} arcsec RMS"
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

@@ -1,0 +1,92 @@
+"""``baldwin bench``: the whole job on the built-in simulator."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("bench", help="run the whole mission on the simulator and report")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--json", type=Path, help="write the report here")
+    p.add_argument("--plots", type=Path, help="folder for the PNG plots (default: none)")
+    p.add_argument(
+        "--transport",
+        choices=("virtual",),
+        default="virtual",
+        help="in process on the simulator's clock (the only one so far)",
+    )
+    p.add_argument(
+        "--faults", action="store_true", help="run the fault suite instead and print its summary"
+    )
+    p.set_defaults(func=run)
+
+
+def _progress(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.faults:
+        from ..bench.faultsuite import run_fault_suite
+
+        rows = run_fault_suite(args.seed, _progress)
+        print(
+            f"{'fault':<18} {'detected after':>15} {'both STOP after':>16} "
+            f"{'setpoints outside limits':>25}  reason"
+        )
+        for r in rows:
+            det = f"{r['detection_ms']:.1f} ms" if r["detection_ms"] is not None else "-"
+            stop = f"{r['stop_ms']:.1f} ms" if r["stop_ms"] is not None else "-"
+            print(f"{r['fault']:<18} {det:>15} {stop:>16} {r['outside_limits']:>25}  {r['reason']}")
+        if args.json:
+            args.json.write_text(json.dumps(rows, indent=2) + "\n")
+        return 0
+    from ..bench.mission import run_mission
+
+    work = Path(tempfile.mkdtemp(prefix="baldwin-bench-"))
+    result = run_mission(args.seed, work, _progress)
+    rep = result.report()
+    enc = rep["encoder_residual_counts_rms"]
+    print("\nstep                                   result")
+    print(
+        f"1 pointing, no correction              {rep['pointing_rms_arcsec_before']:8.1f} "
+        f"arcsec RMS, max {rep['pointing_max_arcsec_before']:.1f}"
+    )
+    for axis in ("az", "el"):
+        e = enc[axis]
+        print(
+            f"2 {axis} encoder residual (truth)        uncorrected {e['uncorrected']:.3f}, "
+            f"classic {e['classic']:.4f}, full {e['full']:.4f} counts RMS"
+        )
+    m = rep["model"]
+    print(
+        f"3 pointing model fitted                session {m['rms_before_arcsec']:.1f} -> "
+        f"{m['rms_after_arcsec']:.2f} arcsec RMS"
+    )
+    print(
+        f"4 pointing, every correction           {rep['pointing_rms_arcsec_after']:8.2f} "
+        f"arcsec RMS, max {rep['pointing_max_arcsec_after']:.2f}"
+    )
+    print(
+        f"simulated {rep['sim_seconds']:.0f} s in {rep['wall_seconds']:.0f} s (seed {rep['seed']})"
+    )
+    if args.json:
+        args.json.write_text(json.dumps(rep, indent=2, default=float) + "\n")
+        print(f"wrote {args.json}")
+    if args.plots:
+        from ..bench.plots import plot_pointing
+        from ..plots import plot_table
+        from ..table import load_table
+
+        args.plots.mkdir(parents=True, exist_ok=True)
+        plot_pointing(result, args.plots / "pointing.png")
+        for axis in ("az", "el"):
+            plot_table(load_table(work / f"{axis}.json"), args.plots / f"table_{axis}.png")
+        print(f"wrote {args.plots}/pointing.png, table_az.png, table_el.png")
+    return 0
