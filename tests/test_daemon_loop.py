@@ -191,15 +191,17 @@ commands = st.one_of(
 )
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(commands, st.floats(0.0, 0.3)), min_size=50, max_size=200))
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(commands, st.floats(0.0, 0.05)), min_size=100, max_size=300))
 def test_no_setpoint_ever_leaves_the_limits(script: list[tuple[dict[str, object], float]]) -> None:
     cfg = DaemonConfig()
     h = Harness.make(SimConfig(seed=3, el_start_deg=1.0, az_start_deg=448.5), config=cfg)
     h.run(0.3)
     for req, wait in script:
-        h.loop.command(req)
+        response = h.loop.command(req)
+        assert set(response) <= {"ok", "error", "encoder", "points", "free", "cleared"}
         h.run(wait)
+    h.run(2.0)  # and let the last command play out
     for node, lim in ((0x21, cfg.limits_az), (0x22, cfg.limits_el)):
         axis = h.loop.axes["az" if node == 0x21 else "el"]
         for _, sp in h.sent:

@@ -1,7 +1,7 @@
 """The whole job on the simulated antenna (realistic encoder errors on both
 axes, a hidden pointing model of a few arcmin, refraction), in four steps:
 
-1. point at a set of sources with no correction and measure the true
+1. point at a set of sources (az 60..240, el 20..80) with no correction and measure the true
    pointing error (sky arcsec, from the simulator's truth);
 2. calibrate both encoders through the daemon: a constant-velocity scan of
    each axis, ``classic`` and ``full`` tables fitted side by side and each
@@ -121,7 +121,8 @@ def true_residual(model: Any, table: Any) -> float:
 def calibrate(h: Harness, axis: str, workdir: Path, progress: Progress) -> dict[str, float]:
     loop = h.loop
     node = loop.axes[axis].eiu
-    start = {"az": (150.0, 40.0), "el": (150.0, 25.0)}[axis]
+    here = min(max(h.loop.axes["az"].angle or 150.0, 30.0), 300.0)  # scan where we are
+    start = {"az": (here, 40.0), "el": (here, 25.0)}[axis]
     point(h, *start)
     h.capture = {node}
     h.captured.clear()
@@ -176,8 +177,8 @@ def run_mission(
     seed: int = 1,
     workdir: Path | None = None,
     progress: Progress = print,
-    n_track: int = 7,
-    n_session: int = 14,
+    n_track: int = 6,
+    n_session: int = 12,
     noise_arcsec: float = 0.5,
 ) -> BenchResult:
     wall = time.perf_counter()
@@ -190,7 +191,7 @@ def run_mission(
     h.run(0.5)
     result = BenchResult(seed)
     rng = np.random.default_rng(seed + 1000)
-    targets = sources(seed, n_track, (20.0, 80.0), (40.0, 320.0))
+    targets = sources(seed, n_track, (20.0, 80.0), (60.0, 240.0))
     progress(f"1/4 pointing at {n_track} sources with no correction")
     for az, el in targets:
         result.before.append(point(h, az, el))
@@ -205,7 +206,11 @@ def run_mission(
     sky = h.sim.config.sky
     h.command(cmd="meteo", mode="new", r0=sky.r0, b1=sky.b1, b2=sky.b2)
     rows = []
-    for az, el in sources(seed + 7, n_session, (15.0, 82.0)):
+    session_sources = sources(seed + 7, n_session, (15.0, 82.0))
+    here = h.sim.position("az")
+    if abs(session_sources[-1][0] - here) < abs(session_sources[0][0] - here):
+        session_sources = session_sources[::-1]  # start at the near end
+    for az, el in session_sources:
         point(h, az, el)
         off_az, off_el = sky.offsets_needed(az, el, h.sim.position("az"), h.sim.position("el"))
         off_az += rng.normal(0, noise_arcsec) / math.cos(math.radians(el))

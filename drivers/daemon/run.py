@@ -88,6 +88,8 @@ class Daemon:
     # -- the control interface -------------------------------------------------------
 
     def request(self, req: Any) -> dict[str, Any]:
+        if isinstance(req, dict) and req.get("cmd") == "status":
+            return {"ok": True, "status": self.status()}
         with self.lock:
             response = self.loop.command(req)
             if isinstance(req, dict) and req.get("cmd") == "load_table" and response["ok"]:
@@ -142,12 +144,16 @@ class Daemon:
             except Exception as err:
                 log.error("cannot send %s: %s", sp, err)
 
-    def _drain(self) -> None:
+    def _drain(self, wait: float = 0.0) -> None:
+        """Process every frame that has arrived, waiting up to ``wait`` s for the first."""
+        block = wait > 0
         while True:
             try:
-                arrived, frame = self.frames.get_nowait()
+                arrived, frame = (self.frames.get(timeout=wait) if block
+                                  else self.frames.get_nowait())
             except queue.Empty:
                 return
+            block = False
             self._newest_frame = arrived
             with self.lock:
                 try:
@@ -176,11 +182,11 @@ class Daemon:
                 n += 1
                 due = start + n * period
                 while True:
-                    self._drain()
                     remaining = due - time.perf_counter()
                     if remaining <= 0:
+                        self._drain()
                         break
-                    time.sleep(min(remaining, 0.0005))
+                    self._drain(remaining)  # wakes for each frame, or at the due time
                 with self.lock:
                     out = self.loop.tick(time.time())
                 self._send(out)
