@@ -47,7 +47,7 @@ def plot_table(
 ) -> None:
     """The table (with its harmonics); with scans, the periodic residual before
     and after it and the Lissajous figure with the fitted ellipse."""
-    from .calibration.evaluate import _residuals
+    from .calibration.evaluate import residuals
 
     plt = pyplot()
     panels = 4 if scans else 2
@@ -78,8 +78,8 @@ def plot_table(
         rs = []
         for scan in scans:
             mask = held_out(scan.n)
-            raw, _ = _residuals(scan, scan.r)
-            corr, _ = _residuals(scan, table.correct_array(scan.r))
+            raw, _ = residuals(scan, scan.r)
+            corr, _ = residuals(scan, table.correct_array(scan.r))
             before.append(raw[mask])
             after.append(corr[mask])
             rs.append(scan.r[mask])

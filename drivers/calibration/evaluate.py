@@ -48,7 +48,7 @@ class Evaluation:
     heldout_samples: int
 
 
-def _residuals(scan: ScanData, corrected: FloatArray) -> tuple[FloatArray, FloatArray]:
+def residuals(scan: ScanData, corrected: FloatArray) -> tuple[FloatArray, FloatArray]:
     """(residual of every sample against the training trajectory, trajectory)."""
     train = ~held_out(scan.n)
     line = corrected[0] + scan.rate_counts_per_sample * scan.n
@@ -99,8 +99,8 @@ def evaluate(table: Table | None, scans: list[ScanData]) -> Evaluation:
     ripple_after: list[float] = []
     for scan in scans:
         e = scan.r if table is None else table.correct_array(scan.r)
-        resid, traj = _residuals(scan, e)
-        raw, raw_traj = _residuals(scan, scan.r)
+        resid, traj = residuals(scan, e)
+        raw, raw_traj = residuals(scan, scan.r)
         mask = held_out(scan.n)
         heldout.append(resid[mask])
         heldout_r.append(scan.r[mask])

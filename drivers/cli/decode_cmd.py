@@ -19,6 +19,7 @@ from ..errors import TableError
 from ..reading import ReadingConfig
 from ..recording import FORMATS, read_samples
 from ..table import Table, load_table
+from .args import node_id
 
 
 def add_parser(sub: Any) -> None:
@@ -32,7 +33,7 @@ def add_parser(sub: Any) -> None:
         default=[],
         help="correction table; once per axis (each applies to the node it names)",
     )
-    p.add_argument("--node", type=lambda s: int(s, 0), help="only samples of this EIU node")
+    p.add_argument("--node", type=node_id, help="only samples of this EIU node")
     p.add_argument(
         "--sample-rate", type=float, default=1000.0, help="EIU sample rate, Hz (jump check)"
     )

@@ -10,6 +10,7 @@ from typing import Any
 
 from ..dump import TYPE_NAMES, Decorator, Stats, wanted
 from ..link import SerialLink, add_link_arguments, open_link
+from .args import node_id
 from .decode_cmd import load_tables
 from .signals import stop_on_signals
 
@@ -19,7 +20,7 @@ def add_parser(sub: Any) -> None:
     add_link_arguments(p)
     p.add_argument(
         "--node",
-        type=lambda s: int(s, 0),
+        type=node_id,
         action="append",
         default=[],
         help="only this node (repeatable)",

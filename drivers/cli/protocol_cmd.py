@@ -9,12 +9,7 @@ from typing import Any
 
 from protocol.dbc import NodeIds, generate_dbc
 
-
-def _node(text: str) -> int:
-    value = int(text, 0)
-    if not 1 <= value <= 127:
-        raise argparse.ArgumentTypeError(f"node id must be 1..127, got {text}")
-    return value
+from .args import node_id
 
 
 def add_parser(sub: Any) -> None:
@@ -26,7 +21,7 @@ def add_parser(sub: Any) -> None:
     for name, value in defaults.named():
         dbc.add_argument(
             f"--{name.lower().replace('_', '-')}",
-            type=_node,
+            type=node_id,
             default=value,
             dest=name.lower(),
             help=f"node id of {name} (default 0x{value:02X})",

@@ -10,13 +10,7 @@ from typing import Any
 from ..calibration import METHODS, fit_ellipse, fit_table, scan_from_log
 from ..recording import FORMATS, read_samples
 from ..table import load_table
-
-
-def _node(text: str) -> int:
-    value = int(text, 0)
-    if not 1 <= value <= 127:
-        raise argparse.ArgumentTypeError(f"node id must be 1..127, got {text}")
-    return value
+from .args import node_id
 
 
 def add_parser(sub: Any) -> None:
@@ -24,7 +18,7 @@ def add_parser(sub: Any) -> None:
     tsub = p.add_subparsers(dest="table_command", required=True, metavar="ACTION")
     fit = tsub.add_parser("fit", help="fit a table from constant-velocity scans of one axis")
     fit.add_argument("scans", nargs="+", type=Path, help="scan recordings (CAN logs or serial)")
-    fit.add_argument("--node", type=_node, required=True, help="EIU node id of the axis")
+    fit.add_argument("--node", type=node_id, required=True, help="EIU node id of the axis")
     fit.add_argument("-o", "--output", type=Path, required=True, help="table file to write")
     fit.add_argument("--method", choices=sorted(METHODS), default="full")
     fit.add_argument("--axis", choices=("az", "el"), help="default: az for odd nodes")

@@ -285,7 +285,8 @@ class PointingLoop:
             velocity = 0.0
             if self.fault is None and axis.angle is not None:
                 if self.mode in ("goto", "track"):
-                    target = goal[name] if goal else (axis.command_angle or axis.angle, 0.0)
+                    hold = axis.command_angle if axis.command_angle is not None else axis.angle
+                    target = goal[name] if goal else (hold, 0.0)
                     angle, velocity = self._profile(axis, target)
                     mode = DriveMode.POSITION
                 elif self.mode == "scan" and self.scan is not None:
@@ -324,7 +325,7 @@ class PointingLoop:
         the goal within the axis's rate and PROFILE_ACCEL."""
         dt = self._dt
         if axis.command_angle is None:
-            axis.command_angle = axis.angle or 0.0
+            axis.command_angle = axis.angle if axis.angle is not None else 0.0
             axis.command_velocity = 0.0
         p, v = axis.command_angle, axis.command_velocity
         g, gv = goal

@@ -149,8 +149,9 @@ class Daemon:
         block = wait > 0
         while True:
             try:
-                arrived, frame = (self.frames.get(timeout=wait) if block
-                                  else self.frames.get_nowait())
+                arrived, frame = (
+                    self.frames.get(timeout=wait) if block else self.frames.get_nowait()
+                )
             except queue.Empty:
                 return
             block = False
