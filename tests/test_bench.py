@@ -27,3 +27,4 @@ def test_fault_suite_rows() -> None:
         assert row["detection_ms"] is not None and row["detection_ms"] < 50
         assert row["stop_ms"] is not None and row["stop_ms"] <= 20
         assert row["outside_limits"] == 0
+        assert row["recorder_lost"] == 0 and row["frames_on_bus"] > 15_000

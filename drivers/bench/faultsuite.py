@@ -1,6 +1,7 @@
 """The fault suite: every fault of the simulator injected while the antenna
 tracks; how long until the loop saw it, how long until both axes had STOP,
-and whether any setpoint ever left the limits.
+whether any setpoint ever left the limits, and how many of the frames on the
+wire a recorder (``baldwin record``'s, on a tap of the bus) lost.
 
 In process on the simulator's clock, over CAN frames: the serial line's
 garbage burst has no CAN equivalent and is covered by the stream decoder's
@@ -9,7 +10,9 @@ tests instead.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from hil.faults import Fault
@@ -17,7 +20,9 @@ from hil.simulator import SimConfig
 from protocol import DriveMode
 
 from ..daemon.config import DaemonConfig
+from ..link import CanLink
 from ..reading import COUNTS_PER_DEG
+from ..recorder import Recorder
 from .harness import Harness
 
 SUITE: list[tuple[str, Fault]] = [
@@ -39,8 +44,19 @@ SUITE: list[tuple[str, Fault]] = [
 
 
 def run_one(name: str, fault: Fault, seed: int) -> dict[str, Any]:
+    import tempfile
+
+    import can
+
     cfg = DaemonConfig()
     h = Harness.make(SimConfig(seed=seed, az_start_deg=100.0, el_start_deg=45.0), config=cfg)
+    channel = f"faultsuite-{name}-{seed}"
+    h.tap = can.Bus(interface="virtual", channel=channel)
+    tmp = tempfile.TemporaryDirectory()
+    recording = Path(tmp.name) / "bus.blf"
+    link = CanLink(can.Bus(interface="virtual", channel=channel))
+    recorder = Recorder(link, recording)
+    recorder.start()
     h.run(0.5)
     t0 = h.sim.t
     points = [[t0 + i, 100.0 + 0.2 * i, 45.0 + 0.05 * i] for i in range(60)]
@@ -77,6 +93,17 @@ def run_one(name: str, fault: Fault, seed: int) -> dict[str, Any]:
                 if not lim.min - 1e-6 <= angle <= lim.max + 1e-6:
                     outside += 1
     row["outside_limits"] = outside
+    deadline = time.monotonic() + 30
+    while recorder.stats.received < h.tapped and time.monotonic() < deadline:
+        recorder.pump(0.05)
+    recorder.stop()
+    link.close()
+    h.tap.shutdown()
+    with can.LogReader(str(recording)) as reader:
+        recorded = sum(1 for _ in reader)
+    tmp.cleanup()
+    row["frames_on_bus"] = h.tapped
+    row["recorder_lost"] = h.tapped - recorded
     return row
 
 

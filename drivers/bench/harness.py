@@ -5,6 +5,7 @@ going through protocol/ encoding and decoding as on a real bus."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from drivers.daemon.config import DaemonConfig
 from drivers.daemon.loop import PointingLoop
@@ -22,6 +23,9 @@ class Harness:
     """EIU nodes whose EncoderSamples are kept in ``captured`` (for calibration scans)."""
     captured: list[tuple[float, EncoderSample]] = field(default_factory=list)
     keep_sent: bool = True
+    tap: Any = None
+    """A python-can bus that also gets every frame on the wire (for a recorder)."""
+    tapped: int = 0
 
     @classmethod
     def make(
@@ -40,6 +44,7 @@ class Harness:
             if self.keep_sent:
                 self.sent.append((self.sim.t, sp))
             arbitration_id, data = encode_can_fast(sp)
+            self._tap(arbitration_id, data)
             self.sim.receive(decode_can(arbitration_id, data))
 
     def run(self, seconds: float) -> None:
@@ -49,6 +54,7 @@ class Harness:
                 arbitration_id, data = encode_can_fast(item.message)
                 if item.corrupt and len(data) == 8:
                     data = bytes([data[0] ^ 0x5A]) + data[1:]
+                self._tap(arbitration_id, data)
                 try:
                     msg = decode_can(arbitration_id, data)
                 except ProtocolError as err:
@@ -59,6 +65,15 @@ class Harness:
                 self._deliver(self.loop.on_message(self.sim.t, msg))
             if self.sim.tick % every == 0:
                 self._deliver(self.loop.tick(self.sim.t))
+
+    def _tap(self, arbitration_id: int, data: bytes) -> None:
+        if self.tap is not None:
+            import can
+
+            self.tap.send(
+                can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
+            )
+            self.tapped += 1
 
     def command(self, **req: object) -> dict[str, object]:
         return self.loop.command(dict(req))

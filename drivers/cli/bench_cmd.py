@@ -38,12 +38,16 @@ def run(args: argparse.Namespace) -> int:
         rows = run_fault_suite(args.seed, _progress)
         print(
             f"{'fault':<18} {'detected after':>15} {'both STOP after':>16} "
-            f"{'setpoints outside limits':>25}  reason"
+            f"{'setpoints outside limits':>25} {'recorder lost':>16}  reason"
         )
         for r in rows:
             det = f"{r['detection_ms']:.1f} ms" if r["detection_ms"] is not None else "-"
             stop = f"{r['stop_ms']:.1f} ms" if r["stop_ms"] is not None else "-"
-            print(f"{r['fault']:<18} {det:>15} {stop:>16} {r['outside_limits']:>25}  {r['reason']}")
+            lost = f"{r['recorder_lost']} of {r['frames_on_bus']}"
+            print(
+                f"{r['fault']:<18} {det:>15} {stop:>16} {r['outside_limits']:>25} {lost:>16}  "
+                f"{r['reason']}"
+            )
         if args.json:
             args.json.write_text(json.dumps(rows, indent=2) + "\n")
         return 0
