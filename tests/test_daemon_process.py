@@ -225,3 +225,25 @@ def test_ctl_tcp_and_systemd_notification(tmp_path: Path) -> None:
     finally:
         notify.close()
         stop_all(daemon, sim)
+
+
+def test_a_bad_table_at_start_is_a_fault_not_a_crash(tmp_path: Path) -> None:
+    from drivers.daemon.config import parse_config
+    from drivers.daemon.run import Daemon
+    from drivers.link import SerialLink
+
+    bad = tmp_path / "az.json"
+    bad.write_text('{"schema": "baldwin-correction-table"}')
+    config = parse_config(
+        f'[tables]\naz = "{bad}"\n[control]\nsocket = "{tmp_path / "s"}"\n'
+        f'state_file = "{tmp_path / "st.json"}"\n'
+    )
+    import serial
+
+    daemon = Daemon(config, SerialLink(serial.serial_for_url("loop://"), "loop://"))
+    try:
+        assert daemon.loop.fault is not None and "az.json" in daemon.loop.fault.reason
+        assert daemon.loop.axes["az"].table.meta.method == "zero"
+    finally:
+        daemon.server.close()
+        daemon.link.close()

@@ -17,6 +17,7 @@ from typing import Any
 
 from protocol import DriveSetpoint, ProtocolError
 
+from ..errors import TableError
 from ..link import CanLink, Link, LinkError, SerialLink
 from ..table import Table, load_table
 from .config import DaemonConfig
@@ -69,9 +70,15 @@ class Daemon:
             corrections, saved_tables = restored
             files.update(saved_tables)
         for axis, path in files.items():
-            if path:
-                tables[axis] = load_table(path)  # a bad table stops the start, naming it
+            if not path:
+                continue
+            try:
+                tables[axis] = load_table(path)
                 self.table_files[axis] = path
+            except TableError as err:
+                # start anyway, stopped and faulted, so the operator can load a good one
+                log.error("%s", err)
+                startup_fault = f"{startup_fault + '; ' if startup_fault else ''}{err}"
         self.loop = PointingLoop(config, tables, corrections)
         if startup_fault is not None:
             self.loop.fault = Fault(startup_fault + "; drives stopped until reset", 0.0)

@@ -102,6 +102,7 @@ class ControlServer:
             srv.status = status  # type: ignore[attr-defined]
             srv.status_period = status_period  # type: ignore[attr-defined]
             srv.stopping = self.stopping  # type: ignore[attr-defined]
+        self._started = False
         self.threads = [
             threading.Thread(target=s.serve_forever, name="control", daemon=True)
             for s in self.servers
@@ -110,11 +111,13 @@ class ControlServer:
     def start(self) -> None:
         for t in self.threads:
             t.start()
+        self._started = True
 
     def close(self) -> None:
         self.stopping.set()
         for srv in self.servers:
-            srv.shutdown()
+            if self._started:
+                srv.shutdown()  # waits for serve_forever: only once it runs
             srv.server_close()
         with contextlib.suppress(OSError):
             os.unlink(self.path)
