@@ -141,7 +141,7 @@ def calibrate(h: Harness, axis: str, workdir: Path, progress: Progress) -> dict[
     fault = np.array([s.fault for _, s in samples])
     batch = EncoderBatch(
         node=np.array([s.node for _, s in samples], dtype=np.uint8),
-        counter=np.array([s.counter for _, s in samples], dtype=np.uint8),
+        counter=np.array([s.counter & 0xFF for _, s in samples], dtype=np.uint8),
         coarse_gray=gray,
         coarse=gray_to_binary_array(gray),
         fault=fault,
@@ -180,11 +180,12 @@ def run_mission(
     n_track: int = 6,
     n_session: int = 12,
     noise_arcsec: float = 0.5,
+    harness: Any = None,
 ) -> BenchResult:
     wall = time.perf_counter()
     workdir = workdir or Path(".")
     workdir.mkdir(parents=True, exist_ok=True)
-    h = Harness.make(
+    h = harness or Harness.make(
         SimConfig(seed=seed, az_start_deg=30.0, el_start_deg=30.0), config=DaemonConfig()
     )
     h.keep_sent = False

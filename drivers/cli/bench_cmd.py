@@ -17,9 +17,19 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--plots", type=Path, help="folder for the PNG plots (default: none)")
     p.add_argument(
         "--transport",
-        choices=("virtual",),
+        choices=("virtual", "serial", "remote"),
         default="virtual",
-        help="in process on the simulator's clock (the only one so far)",
+        help="virtual: in process on the simulator's clock (the default, faster than real "
+        "time); serial|remote: the simulator in its own process, in real time (about 25 "
+        "minutes for the default mission)",
+    )
+    p.add_argument(
+        "--sources",
+        type=int,
+        nargs=2,
+        metavar=("TRACK", "SESSION"),
+        default=(6, 12),
+        help="sources pointed at, and in the session (default 6 12)",
     )
     p.add_argument(
         "--faults", action="store_true", help="run the fault suite instead and print its summary"
@@ -54,7 +64,22 @@ def run(args: argparse.Namespace) -> int:
     from ..bench.mission import run_mission
 
     work = Path(tempfile.mkdtemp(prefix="baldwin-bench-"))
-    result = run_mission(args.seed, work, _progress)
+    n_track, n_session = args.sources
+    if n_track < 1 or n_session < 5:
+        raise ValueError(
+            f"--sources: at least 1 to point at and 5 for the session (9 terms "
+            f"need 10 equations), got {n_track} {n_session}"
+        )
+    if args.transport == "virtual":
+        result = run_mission(args.seed, work, _progress, n_track, n_session)
+    else:
+        from ..bench.live import LiveBench
+
+        with LiveBench(args.transport, args.seed) as live:
+            _progress(f"simulator in its own process ({args.transport}), in real time")
+            result = run_mission(
+                args.seed, work, _progress, n_track, n_session, harness=live.harness
+            )
     rep = result.report()
     enc = rep["encoder_residual_counts_rms"]
     print("\nstep                                   result")

@@ -42,6 +42,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--scenario", type=Path, help="TOML file of faults (format below)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    p.add_argument(
+        "--truth",
+        metavar="SOCKET",
+        help="serve the true axis positions on this Unix socket (for the bench)",
+    )
     p.set_defaults(func=run)
 
 
@@ -100,12 +105,19 @@ def run(args: argparse.Namespace) -> int:
         )
 
     runner = Runner(sim, transport, realtime, on_fault)
+    truth = None
+    if args.truth:
+        from hil.truth import TruthServer
+
+        truth = TruthServer(sim, args.truth)
     try:
         with stop_on_signals() as stop:
             runner.stop = stop
             runner.run(args.duration)
     finally:
         transport.close()
+        if truth is not None:
+            truth.close()
         if hub is not None:
             hub.close()
     print(

@@ -15,7 +15,7 @@ import threading
 import time
 from typing import Any
 
-from protocol import DriveSetpoint, ProtocolError
+from protocol import DriveSetpoint, EncoderSample, ProtocolError
 
 from ..errors import TableError
 from ..link import CanLink, Link, LinkError, SerialLink
@@ -91,6 +91,9 @@ class Daemon:
         self.latencies: collections.deque[float] = collections.deque(maxlen=100_000)
         """Seconds from the newest frame's arrival to the setpoints that used it."""
         self._newest_frame = 0.0
+        self.capture: set[int] = set()
+        """EIU nodes whose EncoderSamples are kept in ``captured`` (the bench's scans)."""
+        self.captured: list[tuple[float, Any]] = []
 
     # -- the control interface -------------------------------------------------------
 
@@ -166,7 +169,10 @@ class Daemon:
             with self.lock:
                 try:
                     if frame.message is not None:
-                        out = self.loop.on_message(time.time(), frame.message)
+                        m = frame.message
+                        if self.capture and isinstance(m, EncoderSample) and m.node in self.capture:
+                            self.captured.append((time.time(), m))
+                        out = self.loop.on_message(time.time(), m)
                     else:
                         out = self.loop.on_error(
                             time.time(), frame.error or ProtocolError("?"), frame.arbitration_id
