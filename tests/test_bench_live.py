@@ -1,0 +1,28 @@
+"""The bench's live mode: the simulator in its own process, the daemon here."""
+
+from __future__ import annotations
+
+import pytest
+
+from drivers.bench.live import LiveBench
+from drivers.bench.mission import point
+from drivers.reading import COUNTS_PER_DEG
+
+
+@pytest.mark.parametrize("transport", ["serial", "remote"])
+def test_live_bench_points_and_sees_the_truth(transport: str) -> None:
+    with LiveBench(transport, seed=2) as live:
+        h = live.harness
+        h.run(1.0)
+        az = h.loop.axes["az"].angle
+        assert az is not None
+        # the daemon's encoder-frame angle and the simulator's true angle agree to the
+        # encoder's own periodic error (no table loaded yet: a few counts)
+        assert abs(az - h.sim.position("az")) * COUNTS_PER_DEG < 5
+        row = point(h, h.sim.position("az") + 0.3, 45.2)
+        assert 50 < row["error_arcsec"] < 1000  # the hidden model: arcmin, uncorrected
+        h.capture = {0x11}
+        h.run(0.5)
+        h.capture = set()
+        assert 400 < len(h.captured) < 600  # 1 kHz from EIU-AZ, in real time
+        assert h.loop.fault is None
