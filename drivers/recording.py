@@ -186,7 +186,8 @@ class SampleLog:
         return len(self.batch)
 
 
-def _batch_from_messages(samples: list[EncoderSample]) -> EncoderBatch:
+def batch_from_messages(samples: list[EncoderSample]) -> EncoderBatch:
+    """An EncoderBatch of decoded samples (all intact; the fault bit gives EIU_FAULT)."""
     gray = np.array([s.coarse_gray for s in samples], dtype=np.uint16)
     fault = np.array([s.fault for s in samples], dtype=bool)
     return EncoderBatch(
@@ -226,7 +227,7 @@ def read_samples(path: str | Path, fmt: str = "auto", node: int | None = None) -
         samples = [(t, m) for t, m in messages if isinstance(m, EncoderSample)]
         log = SampleLog(
             t=np.array([t for t, _ in samples], dtype=np.float64),
-            batch=_batch_from_messages([m for _, m in samples]),
+            batch=batch_from_messages([m for _, m in samples]),
             rejected=len(errors),
             errors=[str(e) for e in errors[:20]],
         )

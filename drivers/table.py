@@ -117,18 +117,17 @@ class Table:
         """Largest dT/dr over the period (must stay below 1)."""
         return float(np.max(self._slope))
 
-    def error(self, r: float) -> float:
-        """T(r mod 128), counts, scalar path."""
+    def _cell(self, r: float) -> tuple[float, float, float, float, float]:
+        """(u in [0, 1), y0, y1, m0, m1) of the grid cell holding r mod 128; the
+        tangents m are scaled to the cell (counts)."""
         x = (r % PERIOD) * (GRID / PERIOD)
-        i = int(x)
-        if i >= GRID:
-            i = GRID - 1
-        u = x - i
+        i = min(int(x), GRID - 1)
         h = PERIOD / GRID
-        y0 = self._grid[i]
-        y1 = self._grid[i + 1]
-        m0 = self._slope[i] * h
-        m1 = self._slope[i + 1] * h
+        return (x - i, self._grid[i], self._grid[i + 1], self._slope[i] * h, self._slope[i + 1] * h)
+
+    def error(self, r: float) -> float:
+        """T(r mod 128), counts, scalar path (cubic Hermite on the grid)."""
+        u, y0, y1, m0, m1 = self._cell(r)
         u2 = u * u
         u3 = u2 * u
         return float(
@@ -140,12 +139,7 @@ class Table:
 
     def slope(self, r: float) -> float:
         """dT/dr at r (dimensionless), from the same interpolant as :meth:`error`."""
-        x = (r % PERIOD) * (GRID / PERIOD)
-        i = min(int(x), GRID - 1)
-        u = x - i
-        h = PERIOD / GRID
-        y0, y1 = self._grid[i], self._grid[i + 1]
-        m0, m1 = self._slope[i] * h, self._slope[i + 1] * h
+        u, y0, y1, m0, m1 = self._cell(r)
         u2 = u * u
         du = (
             (6 * u2 - 6 * u) * y0
@@ -153,7 +147,7 @@ class Table:
             + (-6 * u2 + 6 * u) * y1
             + (3 * u2 - 2 * u) * m1
         )
-        return float(du / h)
+        return float(du * GRID / PERIOD)
 
     def error_array(self, r: npt.ArrayLike) -> FloatArray:
         """Vectorised :meth:`error` (same interpolant, same values)."""

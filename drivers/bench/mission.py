@@ -28,14 +28,13 @@ from typing import Any
 import numpy as np
 
 from hil.simulator import SimConfig
-from protocol.batch import Reason
 
 from ..calibration import scan_from_log
 from ..calibration.fit import ClassicMethod, FullMethod
 from ..daemon.config import DaemonConfig
 from ..pointing.fit import fit_model
 from ..pointing.session import Session
-from ..recording import SampleLog
+from ..recording import SampleLog, batch_from_messages
 from .harness import Harness
 
 Progress = Callable[[str], None]
@@ -134,21 +133,7 @@ def calibrate(h: Harness, axis: str, workdir: Path, progress: Progress) -> dict[
     h.command(cmd="stop")
     h.capture = set()
     samples = h.captured[1500:]  # past the acceleration
-    from protocol.batch import EncoderBatch
-    from protocol.gray import gray_to_binary_array
-
-    gray = np.array([s.coarse_gray for _, s in samples], dtype=np.uint16)
-    fault = np.array([s.fault for _, s in samples])
-    batch = EncoderBatch(
-        node=np.array([s.node for _, s in samples], dtype=np.uint8),
-        counter=np.array([s.counter & 0xFF for _, s in samples], dtype=np.uint8),
-        coarse_gray=gray,
-        coarse=gray_to_binary_array(gray),
-        fault=fault,
-        sin=np.array([s.sin for _, s in samples], dtype=np.int16),
-        cos=np.array([s.cos for _, s in samples], dtype=np.int16),
-        reason=np.where(fault, Reason.EIU_FAULT, Reason.OK).astype(np.uint8),
-    )
+    batch = batch_from_messages([m for _, m in samples])
     t = np.array([t for t, _ in samples])
     scan = scan_from_log(SampleLog(t, batch), node, f"bench {axis} scan")
     truth = h.sim.eius[axis].model
