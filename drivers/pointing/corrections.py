@@ -217,9 +217,11 @@ class CorrectionState:
         )
         return m_az, m_el, r_el, man_az, self.manual_el * ARCSEC, flags
 
-    def _result(self, az: float, el: float) -> Contributions:
-        m_az, m_el, r_el, man_az, man_el, flags = self._delta(az, el)
-        off_az, off_el = self.offset_az * ARCSEC, self.offset_el * ARCSEC
+    def _assemble(
+        self, az: Any, el: Any, delta: tuple[Any, ...], off_az: Any, off_el: Any
+    ) -> Contributions:
+        """Contributions from a delta (scalar or arrays) and the offsets (arcsec)."""
+        m_az, m_el, r_el, man_az, man_el, flags = delta
         total_az = m_az + man_az + off_az
         total_el = m_el + r_el + man_el + off_el
         return Contributions(
@@ -237,6 +239,11 @@ class CorrectionState:
             total_az,
             total_el,
             flags,
+        )
+
+    def _result(self, az: float, el: float) -> Contributions:
+        return self._assemble(
+            az, el, self._delta(az, el), self.offset_az * ARCSEC, self.offset_el * ARCSEC
         )
 
     def setpoint(self, az: float, el: float) -> Contributions:
@@ -308,26 +315,12 @@ class CorrectionState:
         return m_az, m_el, r_el, man_az, man_el, flags.astype(np.uint8)
 
     def _result_array(self, az: FloatArray, el: FloatArray) -> Contributions:
-        m_az, m_el, r_el, man_az, man_el, flags = self._delta_array(az, el)
-        off_az = np.full_like(az, self.offset_az * ARCSEC)
-        off_el = np.full_like(az, self.offset_el * ARCSEC)
-        total_az = m_az + man_az + off_az
-        total_el = m_el + r_el + man_el + off_el
-        return Contributions(
+        return self._assemble(
             az,
             el,
-            az + total_az / ARCSEC,
-            el + total_el / ARCSEC,
-            m_az,
-            m_el,
-            r_el,
-            man_az,
-            man_el,
-            off_az,
-            off_el,
-            total_az,
-            total_el,
-            flags,
+            self._delta_array(az, el),
+            np.full_like(az, self.offset_az * ARCSEC),
+            np.full_like(az, self.offset_el * ARCSEC),
         )
 
     def setpoint_array(self, az: npt.ArrayLike, el: npt.ArrayLike) -> Contributions:
