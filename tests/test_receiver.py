@@ -131,24 +131,40 @@ def test_the_anomalous_refraction_wanders_by_its_rms_over_ten_seconds() -> None:
     assert lag == pytest.approx(math.exp(-1.0), abs=0.05)  # correlated over ~10 s
 
 
-def test_topocentric_agrees_with_skyfield_to_the_ut1_it_leaves_out() -> None:
-    skyfield = pytest.importorskip("skyfield.api")
-    ts = skyfield.load.timescale(builtin=True)
-    planets = pytest.importorskip("skyfield_data")
-    eph = skyfield.load_file(planets.get_skyfield_data_path() + "/de421.bsp")
+def test_the_simulated_sky_agrees_with_skyfield_within_half_an_arcsec() -> None:
+    """Every catalogue source at 30 times of 2000..2025 (skyfield's measured UT1):
+    the simulated Earth turns with the IERS' UT1 and pole (:mod:`baldwin.hil.earth`),
+    so an IERS-based program track meets its sources (UT1 = UTC was 1.9 arcsec
+    off at the bench's epoch)."""
+    api = pytest.importorskip("skyfield.api")
+    sf_iers = pytest.importorskip("skyfield.data.iers")
+    skyfield_data = pytest.importorskip("skyfield_data")
+    from importlib import resources
+
+    ts = api.load.timescale(builtin=True)
+    finals = resources.files("astropy_iers_data") / "data" / "finals2000A.all"
+    with finals.open("rb") as f:
+        sf_iers.install_polar_motion_table(ts, sf_iers.parse_x_y_dut1_from_finals_all(f))
+    eph = api.load_file(skyfield_data.get_skyfield_data_path() + "/de421.bsp")
     site = Site()
-    here = eph["earth"] + skyfield.wgs84.latlon(site.latitude_deg, site.longitude_deg,
-                                                elevation_m=site.height_m)  # fmt: skip
-    s = find_source(load_sources(), "3C286")
-    unix = 1798761600.0 + 6 * 3600
-    t = ts.from_datetime(datetime.datetime.fromtimestamp(unix, tz=datetime.UTC))
-    star = skyfield.Star(ra_hours=math.degrees(s.ra_rad) / 15, dec_degrees=math.degrees(s.dec_rad))
-    alt, az, _ = here.at(t).observe(star).apparent().altaz()
-    ours_az, ours_el = topocentric((s,), unix, site)
-    # the simulator takes UT1 = UTC: |DUT1| < 0.9 s is < 13.5 arcsec of rotation
-    d_az = (float(ours_az[0]) - az.degrees) * math.cos(alt.radians) * 3600
-    d_el = (float(ours_el[0]) - alt.degrees) * 3600
-    assert math.hypot(d_az, d_el) < 14.0, (d_az, d_el)
+    here = eph["earth"] + api.wgs84.latlon(site.latitude_deg, site.longitude_deg,
+                                           elevation_m=site.height_m)  # fmt: skip
+    sources = load_sources()
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for unix in rng.uniform(946684800.0, 1748736000.0, 30):
+        t = ts.from_datetime(datetime.datetime.fromtimestamp(unix, tz=datetime.UTC))
+        ours_az, ours_el = topocentric(sources, float(unix), site)
+        for s, a, e in zip(sources, ours_az, ours_el, strict=True):
+            star = api.Star(
+                ra_hours=math.degrees(s.ra_rad) / 15, dec_degrees=math.degrees(s.dec_rad)
+            )
+            alt, az, _ = here.at(t).observe(star).apparent().altaz()
+            if alt.degrees < 0:
+                continue
+            d_az = ((float(a) - az.degrees + 180) % 360 - 180) * math.cos(alt.radians) * 3600
+            worst = max(worst, math.hypot(d_az, (float(e) - alt.degrees) * 3600))
+    assert worst < 0.5, worst
 
 
 def test_the_antenna_file_reads_the_receiver_sections_and_names_a_bad_key() -> None:
@@ -171,3 +187,21 @@ def test_the_sources_move_on_the_sky_as_erfa_says_between_recomputations() -> No
         az_e, el_e = topocentric(rx.sources, 1798761600.0 + t, Site())
         daz = ((az - az_e + 180) % 360 - 180) * np.cos(np.radians(el_e)) * 3600
         assert np.max(np.abs(daz)) < 1e-3 and np.max(np.abs(el - el_e)) * 3600 < 1e-3
+
+
+def test_the_simulated_earth_reads_the_iers_values_the_daemon_reads() -> None:
+    """Two readers of one finals2000A table (the simulator's own and the
+    daemon's), across 2000..2027 and the leap second of 2016-12-31."""
+    from baldwin.drivers.sky import iers
+    from baldwin.hil.earth import orientation
+
+    table = iers.table()
+    times = np.concatenate(
+        [np.random.default_rng(9).uniform(946684800.0, 1798761600.0, 200),
+         [1483185600.0, 1483228799.0, 1483228801.0]]
+    )  # fmt: skip
+    for unix in times:
+        dut1, xp, yp = orientation(float(unix))
+        eop = table.at(float(unix) / 86400.0 + 40587.0)
+        assert dut1 == pytest.approx(eop.dut1, abs=1e-9), unix
+        assert (xp, yp) == (pytest.approx(eop.xp, abs=1e-15), pytest.approx(eop.yp, abs=1e-15))
