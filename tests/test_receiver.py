@@ -46,23 +46,33 @@ def test_3c286_at_22_ghz_is_perley_butler_2017() -> None:
     assert {s.name for s in scale} == {"3C48", "3C138", "3C147", "3C196", "3C286", "3C295"}
 
 
-def test_the_other_sources_are_the_pointing_catalogue_at_indicative_fluxes() -> None:
-    """The 25 AGN beside Perley & Butler's six: the project's pointing
-    catalogue's positions (copied: the simulator does not import the
-    drivers), a flat spectrum of an indicative 1..20 Jy, said as such."""
+def test_the_other_sources_are_rfc_2024a_at_the_catalogue_positions() -> None:
+    """The 50 AGN beside Perley & Butler's six: RFC 2024a's flux densities (the
+    power law through the two values each reference names), the project's
+    pointing catalogue's positions (copied: the simulator does not import the
+    drivers)."""
+    import re
+
     from baldwin.drivers.sky import catalogue
 
     others = [s for s in load_sources() if not s.reference.startswith("Perley & Butler")]
-    assert len(others) == 25
+    assert len(others) == 50
     for s in others:
-        assert s.reference.startswith("indicative"), s.name
-        assert 1.0 <= s.flux_jy(22.0) <= 20.0 and s.flux_jy(5.0) == s.flux_jy(43.0)
+        assert s.reference.startswith("RFC 2024a"), s.name
+        given = re.findall(r"([0-9.]+) Jy at ([0-9.]+) GHz", s.reference.split("(S =")[0])
+        assert given, s.name
+        for jy, ghz in given[-1:]:  # the power law passes through the highest one
+            assert s.flux_jy(float(ghz)) == pytest.approx(float(jy), rel=1e-3), s.name
+        assert 0.7 <= s.flux_jy(22.0) <= 25.0, s.name
         entry = catalogue.find(s.name)
         assert entry is not None, s.name
         cos_dec = math.cos(math.radians(entry.dec_deg))
         d_ra = (math.degrees(s.ra_rad) - entry.ra_deg) * cos_dec * 3600.0
         d_dec = (math.degrees(s.dec_rad) - entry.dec_deg) * 3600.0
         assert abs(d_ra) < 0.01 and abs(d_dec) < 0.01, (s.name, d_ra, d_dec)
+    # by hand, NRAO150: 8.936 Jy at 15.2 GHz, 6.659 at 22.2: index log(6.659/8.936) /
+    # log(22.2/15.2) = -0.12772 / 0.16450 = -0.7764; at 22 GHz 6.659 (22/22.2)^-0.7764
+    assert find_source(tuple(others), "NRAO150").flux_jy(22.0) == pytest.approx(6.706, rel=1e-3)
 
 
 def point_source(az: float, el: float) -> Receiver:
@@ -181,12 +191,18 @@ def test_the_antenna_file_reads_the_receiver_sections_and_names_a_bad_key() -> N
 
 
 def test_the_sources_move_on_the_sky_as_erfa_says_between_recomputations() -> None:
+    """Interpolated between ERFA's positions every SOURCE_EVERY_S (5 s): over a
+    day, within 0.03 arcsec up to el 85 and 0.2 above (the az/el curve)."""
     rx = Receiver(ReceiverSetup(), 1798761600.0, 1)
-    for t in (0.0, 0.37, 0.99, 1.5):
-        az, el = rx.source_positions(t)
-        az_e, el_e = topocentric(rx.sources, 1798761600.0 + t, Site())
-        daz = ((az - az_e + 180) % 360 - 180) * np.cos(np.radians(el_e)) * 3600
-        assert np.max(np.abs(daz)) < 1e-3 and np.max(np.abs(el - el_e)) * 3600 < 1e-3
+    worst_85 = worst = 0.0
+    for t in np.arange(0.3, 86400.0, 347.1):  # every phase of the 5 s interval
+        az, el = rx.source_positions(float(t))
+        az_e, el_e = topocentric(rx.sources, 1798761600.0 + float(t), Site())
+        daz = ((az - az_e + 180) % 360 - 180) * np.cos(np.radians(el_e))
+        e = np.hypot(daz, el - el_e) * 3600.0
+        worst = max(worst, float(e[el_e > 0].max()))
+        worst_85 = max(worst_85, float(e[(el_e > 0) & (el_e <= 85)].max()))
+    assert worst_85 < 0.03 and worst < 0.2, (worst_85, worst)
 
 
 def test_the_simulated_earth_reads_the_iers_values_the_daemon_reads() -> None:
@@ -204,4 +220,34 @@ def test_the_simulated_earth_reads_the_iers_values_the_daemon_reads() -> None:
         dut1, xp, yp = orientation(float(unix))
         eop = table.at(float(unix) / 86400.0 + 40587.0)
         assert dut1 == pytest.approx(eop.dut1, abs=1e-9), unix
-        assert (xp, yp) == (pytest.approx(eop.xp, abs=1e-15), pytest.approx(eop.yp, abs=1e-15))
+        assert xp == pytest.approx(eop.xp, abs=1e-15) and yp == pytest.approx(eop.yp, abs=1e-15)
+
+
+def test_only_the_sources_near_the_beam_are_summed_and_the_sum_is_unchanged() -> None:
+    """The sources near the beam are looked for once per 0.5 deg of its travel:
+    along a slew and a raster over the whole sky (every source passed within a
+    beam or two), the temperature equals the brute-force sum over every source."""
+    rx = Receiver(ReceiverSetup(), 1798761600.0, seed=1)
+    s_az, s_el = rx.source_positions(100.0)
+    up = np.flatnonzero(s_el > 5.0)
+    path = []
+    for k in up:  # through each source that is up, and 1.5 beams beside it
+        for dx in np.linspace(-6, 6, 61) * rx.fwhm_deg:
+            path.append((float(s_az[k] + dx), float(s_el[k] + 1.5 * rx.fwhm_deg * (dx > 0))))
+    path += [(a, 40.0) for a in np.linspace(0, 360, 500)]  # a long slew: the cache renewed
+    worst = 0.0
+    for n, (az, el) in enumerate(path):
+        t = 100.0 + 0.04 * n
+        got = rx.sky_temperature(t, az, el)
+        p_az, p_el = rx.source_positions(t)
+        d = np.degrees(np.arccos(np.clip(
+            np.sin(np.radians(el)) * np.sin(np.radians(p_el))
+            + np.cos(np.radians(el)) * np.cos(np.radians(p_el)) * np.cos(np.radians(p_az - az)),
+            -1, 1)))  # fmt: skip
+        near = d < 5 * rx.fwhm_deg
+        dim = np.exp(-0.05 / np.sin(np.radians(np.maximum(p_el[near], 2.0))))
+        brute = rx.gain * float(np.sum(
+            rx.fluxes[near] * dim * np.exp(-4 * math.log(2) * (d[near] / rx.fwhm_deg) ** 2)
+        ))  # fmt: skip
+        worst = max(worst, abs(got - brute))
+    assert worst < 1e-12 and len(up) > 10
