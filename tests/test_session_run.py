@@ -30,7 +30,10 @@ from baldwin.drivers.sky.session_run import (
     project_catalogue,
     read_catalogue,
     separation_deg,
+    slew_time,
+    tour,
 )
+from baldwin.drivers.sky.session_run import eligible as eligible_sources
 from baldwin.hil.sky import Site, Source, topocentric
 
 EPOCH = 1798761600.0
@@ -88,14 +91,43 @@ def test_the_choice_is_eligible_spread_and_without_repeats() -> None:
     # spread over the sky: the Halton cells reach every quadrant of azimuth
     # that has an eligible source
     assert len({int(p.az // 90) for p in choice.picks}) >= 3
-    # the tour: each next source is the nearest of those left
-    here = (100.0, 45.0)
-    left = list(choice.picks)
-    for p in choice.picks:
+    # the lowest and the highest eligible sources are in: the elevations the model is for
+    ok, _ = eligible_sources(catalogue, EPOCH, SITE, limits)
+    els = [p.el for p in choice.picks]
+    assert min(els) == min(e for *_, e in ok) and max(els) == max(e for *_, e in ok)
+    # the tour slews no longer than the nearest-neighbour one (tests below)
+    assert (
+        slew_time(choice.picks, (100.0, 45.0), limits)
+        <= slew_time(nearest_tour(choice.picks, (100.0, 45.0)), (100.0, 45.0), limits) + 1e-9
+    )
+
+
+def nearest_tour(picks: list[Pick], here: tuple[float, float]) -> list[Pick]:
+    left, out = list(picks), []
+    while left:
         d = [float(separation_deg(here[0], here[1], q.az, q.el)) for q in left]
-        assert float(separation_deg(here[0], here[1], p.az, p.el)) == pytest.approx(min(d))
-        left.remove(p)
-        here = (p.az, p.el)
+        out.append(left.pop(int(np.argmin(d))))
+        here = (out[-1].az, out[-1].el)
+    return out
+
+
+def test_the_tour_does_not_walk_up_the_cable_wrap_and_unwind_it() -> None:
+    """By hand, at 1 deg/s in azimuth (el 40 throughout): six sources at 0, 60,
+    .., 300 from az 30 on the axis: the sweep 60, 120, .., 300, 360 is 330 s."""
+    src = CatalogueSource("x", 0.0, 0.0, "")
+    picks = [Pick(src, float(a), 40.0, (0.0, 0.0)) for a in (0, 60, 120, 180, 240, 300)]
+    limits = Limits()
+    order = tour(picks, (30.0, 40.0), limits)
+    assert sorted(p.az for p in order) == [0, 60, 120, 180, 240, 300]
+    assert slew_time(order, (30.0, 40.0), limits) <= 330.0 + 1e-9
+    # high in the wrap (az 440 on the axis), sources at 60, 120, 200, 280, 340: the
+    # nearest-neighbour tour goes to 60 (at 420), then unwinds 300 deg to 120, then
+    # 200, 280, 340: 20 + 300 + 80 + 80 + 60 = 540 s; down the wrap instead, 420,
+    # 340, 280, 200, 120: 20 + 80 + 60 + 80 + 80 = 320 s
+    picks = [Pick(src, float(a), 40.0, (0.0, 0.0)) for a in (60, 120, 200, 280, 340)]
+    assert slew_time(nearest_tour(picks, (440.0, 40.0)), (440.0, 40.0), limits) == 540.0
+    order = tour(picks, (440.0, 40.0), limits)
+    assert slew_time(order, (440.0, 40.0), limits) == 320.0
 
 
 def test_the_choice_gives_what_is_eligible_and_says_why_not() -> None:
@@ -204,3 +236,43 @@ def test_ctrl_c_stops_the_antenna_and_puts_the_offsets_back(tmp_path: Path) -> N
     assert "stop" in after and after.index("stop") > after.index("sweep")
     assert client.offsets == {"az": 0.001, "el": -0.002}  # as they were
     assert not (tmp_path / "s.csv").exists()
+
+
+def test_a_full_azimuth_pass_at_el_82_starts_without_a_fault() -> None:
+    """The passes keep their 2.5 beams up to el 86: at el 82 the start is 1500
+    arcsec out on the azimuth axis, a step the daemon's setpoint profile takes
+    (in process, on the simulator's clock); the pass runs at its rate."""
+    import dataclasses
+
+    from baldwin.drivers.bench.harness import Harness
+    from baldwin.drivers.daemon.config import DaemonConfig
+    from baldwin.hil.simulator import SimConfig
+
+    options = RunOptions().at(82.0)
+    assert options.point.width == 2.5 and RunOptions().at(87.0).point.width < 2.5
+    config = DaemonConfig()
+    config = dataclasses.replace(config, rates=dataclasses.replace(config.rates, sample_hz=250.0))
+    sim = SimConfig(seed=1, az_start_deg=100.0, el_start_deg=82.0, sample_rate_hz=250.0)
+    h = Harness.make(sim, config=config, samples_per_read=2)
+    try:
+        h.run(0.5)
+        assert h.command(cmd="goto", az=100.0, el=82.0)["ok"]
+        h.run(20.0)
+        half = options.point.width * options.point.beam  # arcsec on the sky
+        rate = options.point.beam / 2.0
+        answer = h.command(
+            cmd="sweep", axis="az", start=-half, rate=rate, duration=2 * half / rate, settle=2.0
+        )
+        assert answer["ok"], answer
+        scale = answer["axis_scale"]
+        assert scale == pytest.approx(1 / math.cos(math.radians(82.0)), rel=1e-3)
+        seen = []
+        for _ in range(int((2 * half / rate + 2.0) / 0.25)):
+            h.run(0.25)
+            assert h.loop.fault is None, h.loop.fault
+            seen.append(h.sim.position("az"))
+        # the axis went out 1500 arcsec and swept back across the track to the far end
+        assert (100.0 - min(seen)) * 3600 == pytest.approx(half * scale, rel=0.05)
+        assert (max(seen) - 100.0) * 3600 == pytest.approx(half * scale, rel=0.05)
+    finally:
+        h.close()
