@@ -293,16 +293,14 @@ class RunOptions:
     """The peak-up's half pass (beam widths)."""
     search_rounds: int = 3
     """Peak-up rounds (an elevation pass, then an azimuth pass) at most."""
-    max_az_step_arcsec: float = 3600.0
-    """The farthest a pass may start from the track on the azimuth axis
-    (arcsec): a pass of ``width`` beams on the sky is ``width x beam / cos
-    el`` on the axis; above the elevation where it would reach farther
-    (86.6 deg for a 2.5-beam pass of an 84 arcsec beam), the passes (and the
-    peak-up's) narrow. The daemon's setpoint profile takes the step to a
-    pass's start (at el 80, 2300 arcsec on the axis without a fault;
-    ``tests/test_session_run.py``); a cap of 450 arcsec, once thought the
-    following-error bound, narrowed every pass above el 62 and lost the
-    sources above el 80 (a 0.7-beam pass fits no Gaussian)."""
+    max_az_step_arcsec: float = 450.0
+    """The largest azimuth step on the axis a pass may start with (arcsec): a
+    pass of ``width`` beams on the sky is ``width x beam / cos el`` on the
+    azimuth axis, and the step to its start (and back to the track after it)
+    is a following error for the ACU (at el 71 deg a 2.5-beam pass is a 645
+    arcsec step: an azimuth following error of 305 counts latched, measured
+    in the bench); above the elevation where it would exceed this (62 deg),
+    the passes (and the peak-up's) narrow."""
 
     def at(self, el_deg: float) -> RunOptions:
         """These options with the passes narrowed for elevation ``el_deg`` (deg)."""
