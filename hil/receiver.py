@@ -215,7 +215,12 @@ class Receiver:
                                 np.ndarray, np.ndarray] | None = None  # fmt: skip
         self._near: tuple[float | None, float, float, np.ndarray] | None = None
         """(sources' interval, beam az, el deg, indices): :meth:`_candidates`."""
-        if self.bodies:  # the ephemeris opened now, not in the first integration's time
+        # the IERS table, the ephemeris and the first positions now, not in the first
+        # integration's time (reading the table took 1 s under an emulated CPU: the
+        # simulator's stream stalled and a VM test saw a stale-stream fault)
+        if self.sources:
+            self.source_positions(0.0)
+        if self.bodies:
             self.body_positions(0.0)
 
     # -- the sky ---------------------------------------------------------------------
