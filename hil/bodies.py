@@ -10,7 +10,7 @@ position from JPL DE421 (``jplephem`` reading ``de421.bsp`` of the package
 included: the Moon's diurnal parallax), iterated for light time, then
 aberration, light deflection and the Earth's rotation with ERFA's ``atciq`` and
 ``atioq`` and no refraction, as :mod:`.sky` does for the compact sources
-(UT1-UTC and the pole from the IERS: :mod:`.earth`). The distance gives
+(UT1 = UTC, no polar motion: the simulator's own truth). The distance gives
 the apparent radius.
 
 :func:`disc_fraction` is the fraction of a circular Gaussian beam's integral
@@ -38,7 +38,6 @@ import erfa
 import numpy as np
 import numpy.typing as npt
 
-from .earth import orientation
 from .sky import UNIX_EPOCH_JD, Site, SkyFileError
 
 FloatArray = npt.NDArray[np.float64]
@@ -152,10 +151,9 @@ def body_topocentric(
     utc1, utc2 = UNIX_EPOCH_JD + days, frac
     tai1, tai2 = erfa.utctai(utc1, utc2)
     tt1, tt2 = erfa.taitt(tai1, tai2)
-    dut1, xp, yp = orientation(unix_s)
     astrom, _ = erfa.apco13(
-        utc1, utc2, dut1, math.radians(site.longitude_deg), math.radians(site.latitude_deg),
-        site.height_m, xp, yp, 0.0, 0.0, 0.0, 1.0,
+        utc1, utc2, 0.0, math.radians(site.longitude_deg), math.radians(site.latitude_deg),
+        site.height_m, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
     )  # fmt: skip
     tdb = tt1 + tt2
     # the observer: DE421's Earth plus the site's offset from the geocentre (ERFA's

@@ -50,15 +50,10 @@ BEAM_FACTOR = 1.2
 FOUR_LN2 = 4.0 * math.log(2.0)
 LOWEST_EL_DEG = 2.0
 """The airmass is taken at no less than this elevation (1/sin 2 deg = 28.7)."""
-SOURCE_EVERY_S = 5.0
+SOURCE_EVERY_S = 1.0
 """The sources' sky positions are recomputed this often (s) and interpolated
-linearly between: over a day, at most 0.02 arcsec off for a source at el 85
-or below and 0.13 at el 89.3 (az/el curve near the zenith; at 1 s, 0.001 and
-0.006); one recomputation of the 56 sources costs 3 to 6 ms, 8 % of the
-bench's CPU when it was every second."""
-CANDIDATES_MOVE_DEG = 0.5
-"""How far the beam may move (deg) before the sources near it are looked for
-again (:meth:`Receiver._candidates`)."""
+linearly between (the sky turns 15 arcsec/s: the curvature over 1 s is
+below 1e-4 arcsec)."""
 BODY_EVERY_S = 10.0
 """The bodies' positions and radii likewise (s): each costs a DE421 look-up
 with light time (~1 ms); the curvature of 10 s of the sky's turning is below
@@ -160,15 +155,6 @@ def _distance(az: float, el: float, s_az: np.ndarray, s_el: np.ndarray) -> np.nd
     return np.asarray(np.degrees(np.arccos(np.clip(cos_d, -1.0, 1.0))))
 
 
-def _distance1(az1: float, el1: float, az2: float, el2: float) -> float:
-    """:func:`_distance` of two points (deg), without arrays."""
-    e1, e2 = math.radians(el1), math.radians(el2)
-    c = math.sin(e1) * math.sin(e2) + math.cos(e1) * math.cos(e2) * math.cos(
-        math.radians(az2 - az1)
-    )
-    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
-
-
 class Receiver:
     """The total-power backend's truth; :meth:`integrate` gives one integration."""
 
@@ -213,14 +199,7 @@ class Receiver:
                            np.ndarray, np.ndarray] | None = None  # fmt: skip
         self._body_cache: tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                 np.ndarray, np.ndarray] | None = None  # fmt: skip
-        self._near: tuple[float | None, float, float, np.ndarray] | None = None
-        """(sources' interval, beam az, el deg, indices): :meth:`_candidates`."""
-        # the IERS table, the ephemeris and the first positions now, not in the first
-        # integration's time (reading the table took 1 s under an emulated CPU: the
-        # simulator's stream stalled and a VM test saw a stale-stream fault)
-        if self.sources:
-            self.source_positions(0.0)
-        if self.bodies:
+        if self.bodies:  # the ephemeris opened now, not in the first integration's time
             self.body_positions(0.0)
 
     # -- the sky ---------------------------------------------------------------------
@@ -261,26 +240,6 @@ class Receiver:
         f = (t - t0) / BODY_EVERY_S
         return az0 + f * daz, el0 + f * del_, radius
 
-    def _candidates(self, az: float, el: float, s_az: np.ndarray, s_el: np.ndarray) -> np.ndarray:
-        """Indices of the sources that can be within 5 beam widths of (az, el):
-        those within that plus :data:`CANDIDATES_MOVE_DEG` of where the beam was
-        when the list was made; made again once the beam has moved that far, or
-        the sources' interval (:data:`SOURCE_EVERY_S`) changed. The sources move
-        15 arcsec/s: nothing over an interval. Every integration would otherwise
-        measure its distance to every source of the sky."""
-        cache = self._near
-        t0 = self._cache[0] if self._cache is not None else None
-        if (
-            cache is not None
-            and cache[0] == t0
-            and _distance1(az, el, cache[1], cache[2]) < (CANDIDATES_MOVE_DEG)
-        ):
-            return cache[3]
-        reach = 5.0 * self.fwhm_deg + 2.0 * CANDIDATES_MOVE_DEG
-        idx = np.flatnonzero(_distance(az, el, s_az, s_el) < reach)
-        self._near = (t0, az, el, idx)
-        return idx
-
     def _dimmed(self, el: np.ndarray) -> np.ndarray:
         airmass = 1.0 / np.sin(np.radians(np.maximum(el, LOWEST_EL_DEG)))
         return np.asarray(np.exp(-self.setup.sky.zenith_opacity * airmass))
@@ -292,15 +251,12 @@ class Receiver:
         total = 0.0
         if self.sources:
             s_az, s_el = self.source_positions(t)
-            idx = self._candidates(az, el, s_az, s_el)
-            if idx.size:
-                d = _distance(az, el, s_az[idx], s_el[idx])
-                near = d < 5.0 * self.fwhm_deg
-                if near.any():
-                    at = idx[near]
-                    beam = np.exp(-FOUR_LN2 * (d[near] / self.fwhm_deg) ** 2)
-                    dim = self._dimmed(s_el[at])
-                    total += float(self.gain * np.sum(self.fluxes[at] * dim * beam))
+            d = _distance(az, el, s_az, s_el)
+            near = d < 5.0 * self.fwhm_deg
+            if near.any():
+                beam = np.exp(-FOUR_LN2 * (d[near] / self.fwhm_deg) ** 2)
+                dim = self._dimmed(s_el[near])
+                total += float(self.gain * np.sum(self.fluxes[near] * dim * beam))
         if self.bodies:
             b_az, b_el, radius = self.body_positions(t)
             d = _distance(az, el, b_az, b_el)

@@ -8,9 +8,10 @@ log frequency); :func:`load_sources` reads it, every key checked.
 aberration, light deflection) with the refraction left out (pressure 0): the
 simulator's atmosphere bends the beam itself (:mod:`.refraction`).
 
-The simulated Earth turns as the IERS says (:mod:`.earth`: UT1-UTC and polar
-motion from the bundled ``finals2000A.all``), so the simulator's sky is the
-real one and an IERS-based program track meets its sources.
+The simulator's sky is its own truth: UT1 is taken as UTC and the pole as the
+CIP (DUT1 = 0, no polar motion), so its positions differ from an IERS-based
+ephemeris' by up to 0.9 s of Earth rotation (13 arcsec at the equator); a test
+that points at it computes the program track from this module.
 """
 
 from __future__ import annotations
@@ -25,8 +26,6 @@ from typing import Any
 import erfa
 import numpy as np
 import numpy.typing as npt
-
-from .earth import orientation
 
 SOURCES_FILE = "sources.toml"
 UNIX_EPOCH_JD = 2440587.5
@@ -162,7 +161,6 @@ def topocentric(
     ra = np.array([s.ra_rad for s in sources])
     dec = np.array([s.dec_rad for s in sources])
     zero = np.zeros_like(ra)
-    dut1, xp, yp = orientation(unix_s)
     aob, zob, *_ = erfa.atco13(
         ra,
         dec,
@@ -172,12 +170,12 @@ def topocentric(
         zero,
         utc1,
         utc2,
-        dut1,
+        0.0,
         math.radians(site.longitude_deg),
         math.radians(site.latitude_deg),
         site.height_m,
-        xp,
-        yp,
+        0.0,
+        0.0,
         0.0,
         0.0,
         0.0,

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import gc
 import os
-import signal
 from collections.abc import Generator
 
 import pytest
@@ -16,17 +15,6 @@ from _pytest.logging import caplog_records_key
 from .support.leaks import Snapshot, leaked, snapshot
 
 BEFORE = pytest.StashKey[Snapshot]()
-
-
-def pytest_configure(config: pytest.Config) -> None:
-    """SIGINT as a terminal gives it. A test runner started as ``command &`` in a
-    script (no job control) or under ``nohup`` inherits SIGINT ignored, and
-    every child a test starts would inherit that too: the Ctrl-C tests
-    (tests/test_cli_signals.py) would see commands rightly keep a signal they
-    were started without. Python's own handler is what an interactive start
-    gives (a caught signal is the default again in an exec'd child)."""
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:

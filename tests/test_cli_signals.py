@@ -287,8 +287,8 @@ def test_a_shell_script_stops_where_a_command_was_cut_short(
     proc = subprocess.Popen(["bash", "-c", script], start_new_session=True)
     try:
         time.sleep(2.0)
-        # the signal states say whether bash could see the signal (a suite started with
-        # SIGINT ignored made bash go on, exit 0: tests/conftest.py now gives SIGINT back)
+        # (once seen beside two burners: bash went on, exit 0, its child having said
+        # "interrupted": the signal states say whether bash could see the signal)
         states = f"bash: {signal_state(proc.pid)}; " + "; ".join(
             f"child {c}: {signal_state(c)}" for c in children_of(proc.pid)
         )
@@ -300,40 +300,6 @@ def test_a_shell_script_stops_where_a_command_was_cut_short(
             proc.kill()
             proc.wait(10)
     assert not (tmp_path / "after").exists()
-
-
-def _ignore_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def test_a_command_started_with_sigint_ignored_runs_on_through_it(long_scan: Path) -> None:
-    """``nohup baldwin ...`` or ``baldwin ... &`` in a script: SIGINT was ignored
-    when the command started, and a Ctrl-C meant for the foreground does not stop
-    it (it did: the command's handler replaced the ignore); SIGTERM still does."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "baldwin", "decode", str(long_scan)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=_ignore_sigint,  # what the shell does to a background job
-    )
-    try:
-        time.sleep(2.0)  # imported and decoding (the scan takes several seconds)
-        assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
-        proc.send_signal(signal.SIGINT)
-        time.sleep(1.0)
-        assert proc.poll() is None, f"ended by an ignored SIGINT: {proc.returncode}"
-        proc.send_signal(signal.SIGTERM)
-        code = proc.wait(60)
-        err = proc.stderr.read() if proc.stderr else ""
-        assert code == -signal.SIGTERM, (code, err)
-        assert "terminated (SIGTERM)" in err
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
-        if proc.stderr:
-            proc.stderr.close()
 
 
 @pytest.mark.parametrize(

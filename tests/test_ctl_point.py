@@ -152,19 +152,12 @@ def run_point(tmp: Path, seed: int) -> dict[str, float]:
         model = load_antenna(antenna)
         deltas, needed = [], []
         for _ in range(10):
-            # the truth before and after the status, averaged, then carried back to the
-            # status's own time: its ``t`` is the daemon's CLOCK_MONOTONIC (this host's)
-            # at its newest frame, and a status answered from the cache of a loaded
-            # daemon is up to 0.2 s old, 2 arcsec of a track moving 10 arcsec/s
-            m_before = time.monotonic()
+            # the truth before and after the status, averaged: the track moves the axes
+            # ~15 arcsec/s, so one answer's latency would be a bias
             before = truth(side)
             status = request(str(sock), {"cmd": "status"})["status"]
             after = truth(side)
-            age = 0.5 * (m_before + time.monotonic()) - float(status["t"])
-            t = {k: 0.5 * (before[k] + after[k]) for k in ("t", "az", "el", "vaz", "vel")}
-            t["az"] -= t["vaz"] * age
-            t["el"] -= t["vel"] * age
-            t["t"] -= age
+            t = {k: 0.5 * (before[k] + after[k]) for k in ("t", "az", "el")}
             deltas.append(
                 (
                     status["axes"]["az"]["encoder_deg"] - t["az"],

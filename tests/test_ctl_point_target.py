@@ -14,8 +14,8 @@ antenna and the track). The beam lies on the source when the axes are at
     x0 = (N - true) + (ideal - target)     (azimuth times cos el: on the sky)
 
 within its stated uncertainty. This holds whatever the daemon's corrections
-and whatever its astrometry's difference from the simulator's (which has
-its own: :mod:`baldwin.hil.sky`).
+and whatever its astrometry's difference from the simulator's (DUT1 = 0 in
+the simulator: :mod:`baldwin.hil.sky`).
 """
 
 from __future__ import annotations

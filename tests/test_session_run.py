@@ -30,10 +30,7 @@ from baldwin.drivers.sky.session_run import (
     project_catalogue,
     read_catalogue,
     separation_deg,
-    slew_time,
-    tour,
 )
-from baldwin.drivers.sky.session_run import eligible as eligible_sources
 from baldwin.hil.sky import Site, Source, topocentric
 
 EPOCH = 1798761600.0
@@ -91,43 +88,14 @@ def test_the_choice_is_eligible_spread_and_without_repeats() -> None:
     # spread over the sky: the Halton cells reach every quadrant of azimuth
     # that has an eligible source
     assert len({int(p.az // 90) for p in choice.picks}) >= 3
-    # the lowest and the highest eligible sources are in: the elevations the model is for
-    ok, _ = eligible_sources(catalogue, EPOCH, SITE, limits)
-    els = [p.el for p in choice.picks]
-    assert min(els) == min(e for *_, e in ok) and max(els) == max(e for *_, e in ok)
-    # the tour slews no longer than the nearest-neighbour one (tests below)
-    assert (
-        slew_time(choice.picks, (100.0, 45.0), limits)
-        <= slew_time(nearest_tour(choice.picks, (100.0, 45.0)), (100.0, 45.0), limits) + 1e-9
-    )
-
-
-def nearest_tour(picks: list[Pick], here: tuple[float, float]) -> list[Pick]:
-    left, out = list(picks), []
-    while left:
+    # the tour: each next source is the nearest of those left
+    here = (100.0, 45.0)
+    left = list(choice.picks)
+    for p in choice.picks:
         d = [float(separation_deg(here[0], here[1], q.az, q.el)) for q in left]
-        out.append(left.pop(int(np.argmin(d))))
-        here = (out[-1].az, out[-1].el)
-    return out
-
-
-def test_the_tour_does_not_walk_up_the_cable_wrap_and_unwind_it() -> None:
-    """By hand, at 1 deg/s in azimuth (el 40 throughout): six sources at 0, 60,
-    .., 300 from az 30 on the axis: the sweep 60, 120, .., 300, 360 is 330 s."""
-    src = CatalogueSource("x", 0.0, 0.0, "")
-    picks = [Pick(src, float(a), 40.0, (0.0, 0.0)) for a in (0, 60, 120, 180, 240, 300)]
-    limits = Limits()
-    order = tour(picks, (30.0, 40.0), limits)
-    assert sorted(p.az for p in order) == [0, 60, 120, 180, 240, 300]
-    assert slew_time(order, (30.0, 40.0), limits) <= 330.0 + 1e-9
-    # high in the wrap (az 440 on the axis), sources at 60, 120, 200, 280, 340: the
-    # nearest-neighbour tour goes to 60 (at 420), then unwinds 300 deg to 120, then
-    # 200, 280, 340: 20 + 300 + 80 + 80 + 60 = 540 s; down the wrap instead, 420,
-    # 340, 280, 200, 120: 20 + 80 + 60 + 80 + 80 = 320 s
-    picks = [Pick(src, float(a), 40.0, (0.0, 0.0)) for a in (60, 120, 200, 280, 340)]
-    assert slew_time(nearest_tour(picks, (440.0, 40.0)), (440.0, 40.0), limits) == 540.0
-    order = tour(picks, (440.0, 40.0), limits)
-    assert slew_time(order, (440.0, 40.0), limits) == 320.0
+        assert float(separation_deg(here[0], here[1], p.az, p.el)) == pytest.approx(min(d))
+        left.remove(p)
+        here = (p.az, p.el)
 
 
 def test_the_choice_gives_what_is_eligible_and_says_why_not() -> None:

@@ -34,14 +34,7 @@ from ..sky.session_run import (
     RunOptions,
     choose,
     observe,
-    on_the_axes,
 )
-
-BENCH_MAX_EL = 80.0
-"""The highest elevation (deg) a bench source may reach during the session:
-above it the azimuth passes, 2.5 beams on the sky and 1500 arcsec on the axis
-at el 82, measured a source with 77 and 74 arcsec beams and 9 and 4 arcsec of
-uncertainty (J0555+3948; 84 and 1 arcsec below el 75)."""
 
 
 class HarnessClient:
@@ -115,24 +108,17 @@ def run_cross_session(
     poll: Callable[[], None] | None = None,
     limits: Limits | None = None,
     passes: int = 2,
-    rate: float | None = None,
-    settle: float = PointOptions.settle,
 ) -> CrossSession:
     """Choose ``n`` sources of the simulator's sky visible now (the daemon's
-    clock), cross-scan each through the daemon (``passes`` per axis at
-    ``rate`` arcsec/s on the sky, None: ``ctl point``'s default; ``settle`` s
-    at each pass's start), and return the session (``workdir/session.csv``
-    holds its rows)."""
+    clock), cross-scan each through the daemon, and return the session
+    (``workdir/session.csv`` holds its rows)."""
     client = HarnessClient(h, poll)
-    point = PointOptions(beam=beam_arcsec, passes=passes, rate=rate, settle=settle)
-    options = RunOptions(point)
-    limits = limits or Limits(min_el=15.0, max_el=BENCH_MAX_EL, window_s=2400.0)
+    options = RunOptions(PointOptions(beam=beam_arcsec, passes=passes))
+    limits = limits or Limits(min_el=15.0, max_el=85.0, window_s=2400.0)
     axes = h.loop.axes
     start = (axes["az"].angle, axes["el"].angle)
     here = None if None in start else (float(start[0]), float(start[1]))
-    choice = choose(
-        simulator_catalogue(), n, client.clock(), site, on_the_axes(client, limits), here
-    )
+    choice = choose(simulator_catalogue(), n, client.clock(), site, limits, here)
     csv_path = workdir / "session.csv"
     csv_path.unlink(missing_ok=True)
     measured = observe(client, choice, csv_path, options, say, client.sleep, client.clock)

@@ -15,8 +15,7 @@ default the realistic one shipped in ``hil/antennas/``), in four steps:
    [session] method: ``cross`` (the default), ``pointing session``'s own
    code (:mod:`.crosssession`): up to [session] sources of the simulator's
    sky chosen over the visible sky, each tracked by the daemon and
-   cross-scanned through the simulated receiver (two passes per axis,
-   there and back); or
+   cross-scanned through the simulated receiver (one pass per axis); or
    ``centring`` (the 40 m's optical checks): the sources are centred by an
    observer with its centring noise (its own noise draw for each antenna
    and seed); then the terms chosen
@@ -94,16 +93,10 @@ SESSION_BANDS = EXTREMES
 """The session's elevation bands (:data:`~baldwin.drivers.pointing.plan.EXTREMES`):
 they span what step 4 measures, so the fit does not extrapolate."""
 WHOLE_AZ = (0.0, 360.0)
-CROSS_PASSES = 2
-"""Passes per axis and source in the bench's cross session: there and back,
-so that what the atmosphere's wander and the gain's drift do to one pass is
-averaged, and a lag between the power and the encoders would cancel."""
-CROSS_RATE_BEAMS = 1.0
-"""The passes' speed, beam widths a second on the sky (``ctl point``'s default
-is half that): 25 integrations a beam at the mission's 250 Hz, and two passes
-in the time of one at the default rate (the mission's 3 minutes)."""
-CROSS_SETTLE_S = 1.0
-"""Held at each pass's start (s): the step there is 2.5 beams."""
+CROSS_PASSES = 1
+"""Passes per axis and source in the bench's cross session: one each way keeps
+the mission within its 3 minutes; the uncertainty is then the pass's formal
+error and the seeing (:mod:`~baldwin.drivers.pointing.crossscan`)."""
 
 
 def samples_per_read(sample_rate_hz: float, setpoint_hz: float = 100.0) -> int:
@@ -462,10 +455,7 @@ def run_mission(
         for axis in ("az", "el"):
             result.encoder[axis] = calibrate(h, antenna, axis, workdir, progress)
         if method == "cross":
-            said = (
-                f"by cross-scans ({passes} pass{'es' if passes > 1 else ''} per axis at "
-                f"{CROSS_RATE_BEAMS:g} beam/s) through the receiver"
-            )
+            said = f"by cross-scans ({passes} pass per axis) through the receiver"
         else:
             said = f"centred by hand, centring noise {noise:g} arcsec"
         progress(
@@ -497,7 +487,7 @@ def run_mission(
             site = Site(setup.site.latitude_deg, setup.site.longitude_deg, setup.site.height_m)
             cross = run_cross_session(
                 h, n_session, site, beam, workdir, lambda line: progress(f"  {line}"), feed.poll,
-                passes=passes, rate=CROSS_RATE_BEAMS * beam, settle=CROSS_SETTLE_S,
+                passes=passes,
             )  # fmt: skip
             session = cross.session
             result.session.update(cross.report(beam))

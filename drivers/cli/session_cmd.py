@@ -29,7 +29,6 @@ from ..sky.session_run import (
     load_if_better,
     model_in_force,
     observe,
-    on_the_axes,
     project_catalogue,
     read_catalogue,
     where_antenna,
@@ -128,7 +127,6 @@ def run_session(args: argparse.Namespace) -> int:
     client = ControlClient(_socket(args), args.timeout)
     say = (lambda line: print(line, file=sys.stderr)) if args.json else print
     try:
-        limits = on_the_axes(client, limits)
         choice = choose(catalogue, args.sources, time.time(), site, limits, where_antenna(client))
         base = model_in_force(client)
     except ClientError as err:

@@ -14,12 +14,6 @@
   runs it stops too (a shell goes on after a child that merely exits 130).
   :func:`interrupt_on_signals` raises :class:`Interrupted` for both signals.
 
-A signal this process was started with ignored stays ignored, by both (the
-rule of every Unix program, and Python's own for SIGINT): ``nohup``, or a
-``command &`` in a script (no job control: the shell starts it with SIGINT
-and SIGQUIT ignored), asked that a Ctrl-C meant for the foreground not stop
-it.
-
 The previous handlers come back when a block ends, so calling a command
 in-process (tests, the bench) leaves the caller's signals as they were.
 """
@@ -58,10 +52,8 @@ class Stop(threading.Event):
 def _swap(handler: signal.Handlers | object) -> dict[int, object] | None:
     if threading.current_thread() is not threading.main_thread():
         return None  # signals only reach the main thread
-    previous: dict[int, object] = {
-        s: signal.getsignal(s) for s in SIGNALS if signal.getsignal(s) is not signal.SIG_IGN
-    }  # an ignored one stays ignored (module docstring)
-    for s in previous:
+    previous: dict[int, object] = {s: signal.getsignal(s) for s in SIGNALS}
+    for s in SIGNALS:
         signal.signal(s, handler)  # type: ignore[arg-type]
     return previous
 

@@ -1,18 +1,14 @@
 """``pointing session``: choose sources over the visible sky, cross-scan each
 through the daemon, fit the model, and load it only if it does better.
 
-The choice (:func:`choose`): first the eligible sources lowest and highest
-in elevation now (the model is used over all of it: a fit extrapolates badly
-past the elevations it saw, and an equal-area choice of 17 puts none above
-60 deg), then target cells from a Halton sequence (bases 2 and 3) in azimuth
-0..360 deg and sin(elevation) over ``min_el``..``max_el`` (equal areas of
-the sky), and for each cell the nearest catalogue source not yet taken that
-is eligible: above ``min_el`` and below ``max_el`` (deg)
+The choice (:func:`choose`): target cells from a Halton sequence (bases 2
+and 3) in azimuth 0..360 deg and sin(elevation) over ``min_el``..``max_el``
+(equal areas of the sky), and for each cell the nearest catalogue source not
+yet taken that is eligible: above ``min_el`` and below ``max_el`` (deg)
 throughout ``window_s`` (s) from now (it neither sets nor climbs into the
 zenith keyhole while the session lasts) and at least ``sun_deg`` (deg) from
-the Sun. The sources are then visited in the order that slews least from where
-the antenna is (:func:`tour`: the nearest-neighbour tour, or a sweep around the
-sky in azimuth, planned on the cable wrap).
+the Sun. The sources are then visited in a greedy nearest-neighbour tour from
+where the antenna is.
 
 Each source is two requests to the daemon: ``track`` (its catalogue name or
 ``radec``), and, once the beam is on it, the cross-scan of ``ctl point``
@@ -137,11 +133,6 @@ class Limits:
     sun_deg: float = 10.0
     window_s: float = 1800.0
     step_s: float = 60.0
-    az_range: tuple[float, float] = (-89.0, 449.0)
-    """The azimuth axis' travel (deg; the daemon's default ``limits.az``): the
-    tour is planned on it, each source on the turn the daemon's wrap rule takes."""
-    rates: tuple[float, float] = (1.0, 0.5)
-    """The axes' fastest rates (deg/s, az and el): the tour's cost is slew time."""
 
 
 @dataclass(frozen=True)
@@ -198,20 +189,14 @@ def choose(
     limits: Limits = Limits(),
     start: tuple[float, float] | None = None,
 ) -> Choice:
-    """Up to ``n`` eligible sources: the lowest and the highest, then one per
-    Halton cell (module docstring), no repeats, in the :func:`tour` from
-    ``start`` (az on the axis, el; deg)."""
+    """Up to ``n`` eligible sources, one per Halton cell (module docstring),
+    no repeats, in a nearest-neighbour tour from ``start`` (az, el deg)."""
     if n < 1:
         raise PointingError(f"session: --sources {n}: expected at least 1")
     pool, why = eligible(sources, utc, site, limits)
     lo, hi = (math.sin(math.radians(x)) for x in (limits.min_el, limits.max_el))
     picks: list[Pick] = []
     free = list(pool)
-    for extreme in (min, max):  # the elevation range first (module docstring)
-        if free and len(picks) < n:
-            s, az, el = extreme(free, key=lambda p: p[2])
-            free.remove((s, az, el))
-            picks.append(Pick(s, az, el, (az, el)))
     i = 0
     while free and len(picks) < n:
         i += 1
@@ -221,52 +206,17 @@ def choose(
         k = int(np.argmin(d))
         s, az, el = free.pop(k)
         picks.append(Pick(s, az, el, (cell_az, cell_el)))
-    return Choice(tour(picks, start, limits), why)
-
-
-def _turn(current: float, az: float, az_range: tuple[float, float]) -> float:
-    """The azimuth (deg, on the axis) of the turn of ``az`` nearest ``current``
-    inside ``az_range``: the daemon's wrap rule's shortest legal slew."""
-    turns = [az + 360.0 * k for k in range(-2, 3) if az_range[0] <= az + 360.0 * k <= az_range[1]]
-    return min(turns, key=lambda x: abs(x - current)) if turns else az
-
-
-def slew_time(order: Sequence[Pick], start: tuple[float, float] | None, limits: Limits) -> float:
-    """The tour's slew time (s): each hop the larger of its azimuth (on the axis,
-    the wrap's turn) and elevation travel over the axes' rates."""
-    if not order:
-        return 0.0
-    here = start if start is not None else (order[0].az, order[0].el)
-    total = 0.0
-    for p in order:
-        az = _turn(here[0], p.az, limits.az_range)
-        total += max(abs(az - here[0]) / limits.rates[0], abs(p.el - here[1]) / limits.rates[1])
-        here = (az, p.el)
-    return total
-
-
-def tour(picks: list[Pick], start: tuple[float, float] | None, limits: Limits) -> list[Pick]:
-    """The order to visit ``picks`` from ``start`` (az on the axis, el; deg) that
-    slews least (:func:`slew_time`) of: the nearest-neighbour tour on the sky,
-    and every sweep around the sky in azimuth, either way, from each source.
-    The nearest neighbour alone walks up the cable wrap and then unwinds it
-    (a 320-degree slew, six minutes, seen twice in one 20-source session)."""
-    candidates: list[list[Pick]] = []
-    left, here, nearest = list(picks), start, []
-    while left:
+    tour: list[Pick] = []
+    here = start
+    while picks:
         if here is None:
             k = 0
         else:
-            d = separation_deg(here[0], here[1], [p.az for p in left], [p.el for p in left])
+            d = separation_deg(here[0], here[1], [p.az for p in picks], [p.el for p in picks])
             k = int(np.argmin(d))
-        nearest.append(left.pop(k))
-        here = (nearest[-1].az, nearest[-1].el)
-    candidates.append(nearest)
-    ring = sorted(picks, key=lambda p: p.az % 360.0)
-    for k in range(len(ring)):
-        turned = ring[k:] + ring[:k]
-        candidates += [turned, [turned[0], *turned[:0:-1]]]
-    return min(candidates, key=lambda order: slew_time(order, start, limits))
+        tour.append(picks.pop(k))
+        here = (tour[-1].az, tour[-1].el)
+    return Choice(tour, why)
 
 
 @dataclass
@@ -296,11 +246,10 @@ class RunOptions:
     max_az_step_arcsec: float = 450.0
     """The largest azimuth step on the axis a pass may start with (arcsec): a
     pass of ``width`` beams on the sky is ``width x beam / cos el`` on the
-    azimuth axis, and the step to its start (and back to the track after it)
-    is a following error for the ACU (at el 71 deg a 2.5-beam pass is a 645
-    arcsec step: an azimuth following error of 305 counts latched, measured
-    in the bench); above the elevation where it would exceed this (62 deg),
-    the passes (and the peak-up's) narrow."""
+    azimuth axis, and the step to its start is a following error for the ACU
+    (at el 77 deg a 2.5-beam pass is a 920 arcsec step, beyond what the
+    daemon's following-error bound lets the ACU lag); above the elevation
+    where it would exceed this, the passes (and the peak-up's) narrow."""
 
     def at(self, el_deg: float) -> RunOptions:
         """These options with the passes narrowed for elevation ``el_deg`` (deg)."""
@@ -331,18 +280,6 @@ def _status(client: Requester) -> dict[str, Any]:
         raise PointingError(f"status: the daemon refused: {answer.get('error')}")
     status: dict[str, Any] = answer["status"]
     return status
-
-
-def on_the_axes(client: Requester, limits: Limits) -> Limits:
-    """``limits`` with the daemon's own azimuth travel and axis rates (its
-    status' ``axes.<axis>.limits``), on which the tour is planned."""
-    axes = _status(client)["axes"]
-    az, el = axes["az"]["limits"], axes["el"]["limits"]
-    return dataclasses.replace(
-        limits,
-        az_range=(float(az["min_deg"]), float(az["max_deg"])),
-        rates=(float(az["max_rate_deg_s"]), float(el["max_rate_deg_s"])),
-    )
 
 
 def where_antenna(client: Requester) -> tuple[float, float] | None:
